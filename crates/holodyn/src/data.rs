@@ -1,0 +1,83 @@
+//! The workspace made once per model: every buffer an algorithm needs, so
+//! that no call after construction touches the heap (the Model/Data split of
+//! Pinocchio and RigidBodyDynamics.jl).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::model::Model;
+use crate::spatial::{Force, Inertia, Motion, Transform, Vec3};
+
+/// Buffers for one model. Not tied to the model by lifetime; every algorithm
+/// checks that the sizes agree.
+#[derive(Clone, Debug)]
+pub struct Data {
+    pub(crate) n: usize,
+    /// Body i in body i−1 (world for i = 0) at the last q.
+    pub x_local: Vec<Transform>,
+    /// Body i in the world at the last q.
+    pub x_world: Vec<Transform>,
+    /// End-effector frame in the world at the last q.
+    pub ee: Transform,
+    pub(crate) v: Vec<Motion>,
+    pub(crate) w: Vec<Motion>,
+    pub(crate) a: Vec<Motion>,
+    pub(crate) f: Vec<Force>,
+    pub(crate) iv: Vec<Force>,
+    pub(crate) ic: Vec<Inertia>,
+    /// World angular velocity, origin velocity and axis of each body (J̇ pass).
+    pub(crate) omega: Vec<Vec3>,
+    pub(crate) pdot: Vec<Vec3>,
+    pub(crate) z: Vec<Vec3>,
+    /// Geometric Jacobian J_v and its derivative J̇_v (6×n), scratch of the task-space layer.
+    pub(crate) jac: DMatrix<f64>,
+    pub(crate) jac_dot: DMatrix<f64>,
+    pub(crate) mat_a: DMatrix<f64>,
+    pub(crate) mat_b: DMatrix<f64>,
+    pub(crate) vec_a: DVector<f64>,
+    pub(crate) vec_b: DVector<f64>,
+    pub(crate) zeros: DVector<f64>,
+}
+
+impl Data {
+    pub fn new(model: &Model) -> Data {
+        let n = model.n();
+        Data {
+            n,
+            x_local: vec![Transform::IDENTITY; n],
+            x_world: vec![Transform::IDENTITY; n],
+            ee: Transform::IDENTITY,
+            v: vec![Motion::ZERO; n],
+            w: vec![Motion::ZERO; n],
+            a: vec![Motion::ZERO; n],
+            f: vec![Force::ZERO; n],
+            iv: vec![Force::ZERO; n],
+            ic: vec![Inertia::ZERO; n],
+            omega: vec![Vec3::zeros(); n],
+            pdot: vec![Vec3::zeros(); n],
+            z: vec![Vec3::zeros(); n],
+            jac: DMatrix::zeros(6, n),
+            jac_dot: DMatrix::zeros(6, n),
+            mat_a: DMatrix::zeros(n, n),
+            mat_b: DMatrix::zeros(n, n),
+            vec_a: DVector::zeros(n),
+            vec_b: DVector::zeros(n),
+            zeros: DVector::zeros(n),
+        }
+    }
+
+    /// Number of joints this workspace was made for.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    pub(crate) fn check(&self, model: &Model) -> crate::Result<()> {
+        if self.n != model.n() {
+            return Err(crate::Error::Invalid(format!(
+                "workspace made for n = {} used with a model of n = {}",
+                self.n,
+                model.n()
+            )));
+        }
+        Ok(())
+    }
+}

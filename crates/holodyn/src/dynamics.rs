@@ -1,0 +1,346 @@
+//! Joint-space dynamics M(q) q̈ + C(q, q̇) q̇ + G(q) = τ (paper (9)):
+//! recursive Newton–Euler (RNEA), its Christoffel-consistent "reference"
+//! variant M q̈_r + C(q, q̇) q̇_r + G, the composite-rigid-body mass matrix,
+//! the Coriolis matrix, gravity, bias and forward dynamics.
+//!
+//! All passes run in body coordinates (Featherstone, RBDA ch. 5–6).
+//!
+//! ## Why the reference pass gives the Christoffel C
+//!
+//! With Christoffel symbols, C(q, q̇)x = ½[Ṁ(q̇)x + Ṁ(x)q̇ − ∇_q(xᵀ M q̇)] is
+//! symmetric in (q̇, x), and C(q, q̇)q̇ = c(q, q̇), the Coriolis/centrifugal
+//! torque that RNEA computes at q̈ = 0, g = 0. A symmetric bilinear form is
+//! fixed by its quadratic form, so C(q, q̇)x is the polarisation
+//! ½[c(q̇ + x) − c(q̇) − c(x)]. Polarising RNEA's two quadratic terms gives the
+//! pass used here: with v the body velocity from q̇ and w the one from q̇_r,
+//!   a_i = X_i a_{i−1} + S_i q̈_r,i + ½(v_i × S_i q̇_r,i + w_i × S_i q̇_i),
+//!   f_i = I_i a_i + ½(v_i ×* I_i w_i + w_i ×* I_i v_i),
+//! and τ_i = S_iᵀ Σ_{j ≥ i} f_j. It equals RNEA when q̇_r = q̇, and makes
+//! Ṁ − 2C skew-symmetric ([P2]).
+
+use nalgebra::DMatrix;
+
+use crate::data::Data;
+use crate::error::{check_matrix, check_vector, Error, Result};
+use crate::kinematics::fk_unchecked;
+use crate::model::Model;
+use crate::spatial::{Force, Motion, Vec3};
+
+#[inline]
+fn base_acceleration(model: &Model, with_gravity: bool) -> Motion {
+    if with_gravity {
+        // the base accelerates upwards by −g: gravity enters every body at once (RBDA §5.3)
+        Motion::new(Vec3::zeros(), -model.gravity)
+    } else {
+        Motion::ZERO
+    }
+}
+
+/// Plain RNEA after FK: τ = M q̈ + c(q, q̇) + [G].
+pub(crate) fn rnea_after_fk(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64], with_gravity: bool, tau: &mut [f64]) {
+    let n = model.n();
+    let mut v_par = Motion::ZERO;
+    let mut a_par = base_acceleration(model, with_gravity);
+    for i in 0..n {
+        let b = &model.bodies[i];
+        let x = &data.x_local[i];
+        let s = b.motion_subspace();
+        let vj = s.scale(qd[i]);
+        let v = x.motion_to_child(&v_par) + vj;
+        let a = x.motion_to_child(&a_par) + s.scale(qdd[i]) + v.cross_motion(&vj);
+        let iv = b.inertia.mul_motion(&v);
+        data.f[i] = b.inertia.mul_motion(&a) + v.cross_force(&iv);
+        data.v[i] = v;
+        data.a[i] = a;
+        v_par = v;
+        a_par = a;
+    }
+    for i in (0..n).rev() {
+        let f = data.f[i];
+        tau[i] = model.bodies[i].motion_subspace().dot(&f);
+        if i > 0 {
+            let fp = data.x_local[i].force_to_parent(&f);
+            data.f[i - 1] += fp;
+        }
+    }
+}
+
+/// The reference pass after FK: τ = M q̈_r + C(q, q̇) q̇_r + [G], with the
+/// Christoffel-consistent C (module docs).
+pub(crate) fn rnea_reference_after_fk(
+    model: &Model,
+    data: &mut Data,
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    with_gravity: bool,
+    tau: &mut [f64],
+) {
+    let n = model.n();
+    let mut v_par = Motion::ZERO;
+    let mut w_par = Motion::ZERO;
+    let mut a_par = base_acceleration(model, with_gravity);
+    for i in 0..n {
+        let b = &model.bodies[i];
+        let x = &data.x_local[i];
+        let s = b.motion_subspace();
+        let vj = s.scale(qd[i]);
+        let wj = s.scale(qd_r[i]);
+        let v = x.motion_to_child(&v_par) + vj;
+        let w = x.motion_to_child(&w_par) + wj;
+        let cross = v.cross_motion(&wj) + w.cross_motion(&vj);
+        let a = x.motion_to_child(&a_par) + s.scale(qdd_r[i]) + cross.scale(0.5);
+        let iv = b.inertia.mul_motion(&v);
+        let iw = b.inertia.mul_motion(&w);
+        data.f[i] = b.inertia.mul_motion(&a) + (v.cross_force(&iw) + w.cross_force(&iv)).scale(0.5);
+        data.v[i] = v;
+        data.w[i] = w;
+        data.a[i] = a;
+        v_par = v;
+        w_par = w;
+        a_par = a;
+    }
+    for i in (0..n).rev() {
+        let f = data.f[i];
+        tau[i] = model.bodies[i].motion_subspace().dot(&f);
+        if i > 0 {
+            let fp = data.x_local[i].force_to_parent(&f);
+            data.f[i - 1] += fp;
+        }
+    }
+}
+
+fn check_state(model: &Model, data: &Data, args: &[(&str, &[f64])], out_len: usize) -> Result<()> {
+    data.check(model)?;
+    let n = model.n();
+    for (name, x) in args {
+        check_vector(name, x, n)?;
+    }
+    if out_len != n {
+        return Err(Error::Shape {
+            name: "output".into(),
+            expected: format!("({n},)"),
+            got: format!("({out_len},)"),
+        });
+    }
+    Ok(())
+}
+
+/// Inverse dynamics by RNEA: τ = M(q) q̈ + C(q, q̇) q̇ + G(q).
+pub fn rnea(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) -> Result<()> {
+    check_state(model, data, &[("q", q), ("qd", qd), ("qdd", qdd)], tau.len())?;
+    fk_unchecked(model, data, q);
+    rnea_after_fk(model, data, qd, qdd, true, tau);
+    Ok(())
+}
+
+/// τ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) with the Christoffel-consistent C: the
+/// model side of the Slotine–Li regressor ([P3]), evaluated without forming Y.
+pub fn rnea_reference(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    tau: &mut [f64],
+) -> Result<()> {
+    check_state(model, data, &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)], tau.len())?;
+    fk_unchecked(model, data, q);
+    rnea_reference_after_fk(model, data, qd, qd_r, qdd_r, true, tau);
+    Ok(())
+}
+
+/// Gravity torque G(q).
+pub fn gravity(model: &Model, data: &mut Data, q: &[f64], g: &mut [f64]) -> Result<()> {
+    check_state(model, data, &[("q", q)], g.len())?;
+    fk_unchecked(model, data, q);
+    let zeros = std::mem::take(&mut data.zeros);
+    rnea_after_fk(model, data, zeros.as_slice(), zeros.as_slice(), true, g);
+    data.zeros = zeros;
+    Ok(())
+}
+
+/// Bias torque C(q, q̇) q̇ + G(q) (RNEA at q̈ = 0).
+pub fn bias(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], b: &mut [f64]) -> Result<()> {
+    check_state(model, data, &[("q", q), ("qd", qd)], b.len())?;
+    fk_unchecked(model, data, q);
+    let zeros = std::mem::take(&mut data.zeros);
+    rnea_after_fk(model, data, qd, zeros.as_slice(), true, b);
+    data.zeros = zeros;
+    Ok(())
+}
+
+/// Mass matrix M(q) by the composite-rigid-body algorithm (RBDA §6.2), full
+/// symmetric n×n.
+pub fn mass_matrix(model: &Model, data: &mut Data, q: &[f64], m: &mut DMatrix<f64>) -> Result<()> {
+    check_state(model, data, &[("q", q)], model.n())?;
+    check_matrix("mass_matrix output", m.nrows(), m.ncols(), model.n(), model.n())?;
+    fk_unchecked(model, data, q);
+    mass_matrix_after_fk(model, data, m);
+    Ok(())
+}
+
+pub(crate) fn mass_matrix_after_fk(model: &Model, data: &mut Data, m: &mut DMatrix<f64>) {
+    let n = model.n();
+    for i in 0..n {
+        data.ic[i] = model.bodies[i].inertia;
+    }
+    for i in (1..n).rev() {
+        let ic = data.x_local[i].inertia_to_parent(&data.ic[i]);
+        data.ic[i - 1] += ic;
+    }
+    for i in 0..n {
+        let si = model.bodies[i].motion_subspace();
+        let mut f = data.ic[i].mul_motion(&si);
+        m[(i, i)] = si.dot(&f);
+        let mut j = i;
+        while j > 0 {
+            f = data.x_local[j].force_to_parent(&f);
+            j -= 1;
+            let v = model.bodies[j].motion_subspace().dot(&f);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+}
+
+/// The Christoffel-consistent Coriolis matrix C(q, q̇), so that Ṁ − 2C is
+/// skew-symmetric ([P2]) and C q̇ + G = RNEA(q, q̇, 0). Column k is the
+/// reference pass with q̇_r = e_k, q̈_r = 0, g = 0 (module docs), which is
+/// zero on the bodies before k.
+pub fn coriolis_matrix(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], c: &mut DMatrix<f64>) -> Result<()> {
+    check_state(model, data, &[("q", q), ("qd", qd)], model.n())?;
+    check_matrix("coriolis_matrix output", c.nrows(), c.ncols(), model.n(), model.n())?;
+    fk_unchecked(model, data, q);
+    coriolis_matrix_after_fk(model, data, qd, c);
+    Ok(())
+}
+
+pub(crate) fn coriolis_matrix_after_fk(model: &Model, data: &mut Data, qd: &[f64], c: &mut DMatrix<f64>) {
+    let n = model.n();
+    // body velocities from q̇ and their momenta I v
+    let mut v_par = Motion::ZERO;
+    for i in 0..n {
+        let b = &model.bodies[i];
+        let v = data.x_local[i].motion_to_child(&v_par) + b.motion_subspace().scale(qd[i]);
+        data.v[i] = v;
+        data.iv[i] = b.inertia.mul_motion(&v);
+        v_par = v;
+    }
+    for k in 0..n {
+        // forward pass from body k with w = S_k carried outwards
+        let mut w = Motion::ZERO;
+        let mut a = Motion::ZERO;
+        for i in k..n {
+            let b = &model.bodies[i];
+            let x = &data.x_local[i];
+            let s = b.motion_subspace();
+            let v = data.v[i];
+            if i == k {
+                w = s;
+                a = v.cross_motion(&s).scale(0.5);
+            } else {
+                w = x.motion_to_child(&w);
+                a = x.motion_to_child(&a) + w.cross_motion(&s).scale(0.5 * qd[i]);
+            }
+            let iw = b.inertia.mul_motion(&w);
+            data.f[i] = b.inertia.mul_motion(&a) + (v.cross_force(&iw) + w.cross_force(&data.iv[i])).scale(0.5);
+        }
+        let mut acc = Force::ZERO;
+        for i in (0..n).rev() {
+            if i >= k {
+                acc += data.f[i];
+            }
+            c[(i, k)] = model.bodies[i].motion_subspace().dot(&acc);
+            if i > 0 {
+                acc = data.x_local[i].force_to_parent(&acc);
+            }
+        }
+    }
+}
+
+/// In-place Cholesky factorisation of a symmetric positive-definite matrix
+/// (lower triangle holds L on return). Allocation-free.
+pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> Result<()> {
+    let n = a.nrows();
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= a[(j, k)] * a[(j, k)];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return Err(Error::Singular {
+                what: "mass matrix".into(),
+                detail: format!("not positive definite (pivot {j} = {d:.3e})"),
+            });
+        }
+        let d = d.sqrt();
+        a[(j, j)] = d;
+        for i in (j + 1)..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = s / d;
+        }
+    }
+    Ok(())
+}
+
+/// Solves L Lᵀ x = b in place with the factor from [`cholesky_in_place`].
+pub(crate) fn cholesky_solve_in_place(l: &DMatrix<f64>, x: &mut [f64]) {
+    let n = l.nrows();
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[(i, k)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in (i + 1)..n {
+            s -= l[(k, i)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+}
+
+/// Forward dynamics q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − G(q)), by CRBA, RNEA and a
+/// Cholesky solve.
+pub fn forward_dynamics(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+    qdd: &mut [f64],
+) -> Result<()> {
+    check_state(model, data, &[("q", q), ("qd", qd), ("tau", tau)], qdd.len())?;
+    fk_unchecked(model, data, q);
+    forward_dynamics_after_fk(model, data, qd, tau, qdd)
+}
+
+pub(crate) fn forward_dynamics_after_fk(
+    model: &Model,
+    data: &mut Data,
+    qd: &[f64],
+    tau: &[f64],
+    qdd: &mut [f64],
+) -> Result<()> {
+    let mut m = std::mem::replace(&mut data.mat_a, DMatrix::zeros(0, 0));
+    let zeros = std::mem::take(&mut data.zeros);
+    mass_matrix_after_fk(model, data, &mut m);
+    rnea_after_fk(model, data, qd, zeros.as_slice(), true, qdd);
+    data.zeros = zeros;
+    for i in 0..qdd.len() {
+        qdd[i] = tau[i] - qdd[i];
+    }
+    let r = cholesky_in_place(&mut m);
+    if r.is_ok() {
+        cholesky_solve_in_place(&m, qdd);
+    }
+    data.mat_a = m;
+    r
+}

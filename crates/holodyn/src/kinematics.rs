@@ -1,0 +1,346 @@
+//! Forward kinematics, the end-effector geometric Jacobian J_v (6), its time
+//! derivative J̇_v, and the task coordinates p = h(q) of the paper (1)–(5)
+//! with the analytic Jacobian J_a = ∂h/∂q = S⁻¹·J_v and J̇_a.
+//!
+//! Twists are `[linear; angular]` in world-aligned coordinates at the
+//! end-effector point (Pinocchio's LOCAL_WORLD_ALIGNED).
+
+use nalgebra::DMatrix;
+
+use crate::data::Data;
+use crate::error::{check_matrix, check_vector, Error, Result};
+use crate::model::{JointKind, Model, TaskSpace};
+use crate::spatial::{Mat3, Transform, Vec3};
+
+/// Below this |cos β| the ZYX Euler-rate matrix W of (3) counts as singular.
+pub const EULER_SINGULAR_COS: f64 = 1e-6;
+
+/// Fills `data.x_local`, `data.x_world` and `data.ee` for joint positions `q`.
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<()> {
+    data.check(model)?;
+    check_vector("q", q, model.n())?;
+    fk_unchecked(model, data, q);
+    Ok(())
+}
+
+#[inline]
+pub(crate) fn fk_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    let mut parent = Transform::IDENTITY;
+    for (i, b) in model.bodies.iter().enumerate() {
+        let x = b.joint_transform(q[i]);
+        data.x_local[i] = x;
+        parent = parent.compose(&x);
+        data.x_world[i] = parent;
+    }
+    data.ee = parent.compose(&model.tool);
+}
+
+/// End-effector pose in the world.
+pub fn ee_pose(model: &Model, data: &mut Data, q: &[f64]) -> Result<Transform> {
+    forward_kinematics(model, data, q)?;
+    Ok(data.ee)
+}
+
+/// Writes the world-aligned geometric Jacobian of the end-effector point,
+/// rows `[v; ω]`, into `out` (6×n): v = J_v q̇ (paper (6)).
+pub fn jacobian(model: &Model, data: &mut Data, q: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
+    forward_kinematics(model, data, q)?;
+    check_matrix("jacobian", out.nrows(), out.ncols(), 6, model.n())?;
+    jacobian_after_fk(model, data, out);
+    Ok(())
+}
+
+pub(crate) fn jacobian_after_fk(model: &Model, data: &Data, out: &mut DMatrix<f64>) {
+    let pe = data.ee.pos;
+    for (i, b) in model.bodies.iter().enumerate() {
+        let xw = &data.x_world[i];
+        let z = xw.rot * b.axis;
+        let (lin, ang) = match b.kind {
+            JointKind::Revolute => (z.cross(&(pe - xw.pos)), z),
+            JointKind::Prismatic => (z, Vec3::zeros()),
+        };
+        for r in 0..3 {
+            out[(r, i)] = lin[r];
+            out[(r + 3, i)] = ang[r];
+        }
+    }
+}
+
+/// World angular velocity ω_i, origin velocity ṗ_i and axis z_i of every body, and the
+/// end-effector point velocity.
+fn body_velocities(model: &Model, data: &mut Data, qd: &[f64]) -> Vec3 {
+    let mut omega = Vec3::zeros();
+    let mut pdot = Vec3::zeros();
+    let mut prev_pos = Vec3::zeros();
+    for (i, b) in model.bodies.iter().enumerate() {
+        let xw = data.x_world[i];
+        let z = xw.rot * b.axis;
+        pdot += omega.cross(&(xw.pos - prev_pos));
+        match b.kind {
+            JointKind::Revolute => omega += z * qd[i],
+            JointKind::Prismatic => pdot += z * qd[i],
+        }
+        data.omega[i] = omega;
+        data.pdot[i] = pdot;
+        data.z[i] = z;
+        prev_pos = xw.pos;
+    }
+    pdot + omega.cross(&(data.ee.pos - prev_pos))
+}
+
+/// Writes J̇_v = d/dt J_v(q(t)) along q̇ into `out` (6×n): the classical time
+/// derivative of the world-aligned Jacobian, as a full matrix (it multiplies
+/// vectors other than q̇ in the constraint-space model).
+pub fn jacobian_dot(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
+    forward_kinematics(model, data, q)?;
+    check_vector("qd", qd, model.n())?;
+    check_matrix("jacobian_dot", out.nrows(), out.ncols(), 6, model.n())?;
+    jacobian_dot_after_fk(model, data, qd, out);
+    Ok(())
+}
+
+pub(crate) fn jacobian_dot_after_fk(model: &Model, data: &mut Data, qd: &[f64], out: &mut DMatrix<f64>) {
+    let pe_dot = body_velocities(model, data, qd);
+    let pe = data.ee.pos;
+    for (i, b) in model.bodies.iter().enumerate() {
+        let z = data.z[i];
+        let zdot = data.omega[i].cross(&z);
+        let (lin, ang) = match b.kind {
+            JointKind::Revolute => (
+                zdot.cross(&(pe - data.x_world[i].pos)) + z.cross(&(pe_dot - data.pdot[i])),
+                zdot,
+            ),
+            JointKind::Prismatic => (zdot, Vec3::zeros()),
+        };
+        for r in 0..3 {
+            out[(r, i)] = lin[r];
+            out[(r + 3, i)] = ang[r];
+        }
+    }
+}
+
+/// J̇_v·q̇ by the classical-acceleration route (one O(n) pass with q̈ = 0):
+/// `[p̈_ee; ω̇]` of the end-effector when the joints do not accelerate.
+pub fn jacobian_dot_times_velocity(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<[f64; 6]> {
+    forward_kinematics(model, data, q)?;
+    check_vector("qd", qd, model.n())?;
+    let mut omega = Vec3::zeros();
+    let mut omega_dot = Vec3::zeros();
+    let mut pddot = Vec3::zeros();
+    let mut prev_pos = Vec3::zeros();
+    for (i, b) in model.bodies.iter().enumerate() {
+        let xw = data.x_world[i];
+        let z = xw.rot * b.axis;
+        let r = xw.pos - prev_pos;
+        pddot += omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
+        match b.kind {
+            JointKind::Revolute => {
+                omega_dot += omega.cross(&z) * qd[i];
+                omega += z * qd[i];
+            }
+            JointKind::Prismatic => pddot += omega.cross(&z) * (2.0 * qd[i]),
+        }
+        prev_pos = xw.pos;
+    }
+    let r = data.ee.pos - prev_pos;
+    pddot += omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
+    Ok([pddot.x, pddot.y, pddot.z, omega_dot.x, omega_dot.y, omega_dot.z])
+}
+
+/// ZYX Euler angles `[α, β, γ]` with R = Rz(α)·Ry(β)·Rx(γ) (paper (1)),
+/// β ∈ [−π/2, π/2], α, γ ∈ (−π, π].
+pub fn euler_zyx(r: &Mat3) -> [f64; 3] {
+    let beta = (-r[(2, 0)]).atan2((r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt());
+    let alpha = r[(1, 0)].atan2(r[(0, 0)]);
+    let gamma = r[(2, 1)].atan2(r[(2, 2)]);
+    [alpha, beta, gamma]
+}
+
+/// W(Ψ) of (3): ω = W(Ψ)·Ψ̇ for ZYX Euler angles Ψ = [α, β, γ].
+pub fn euler_rate_matrix(psi: &[f64; 3]) -> Mat3 {
+    let (sa, ca) = psi[0].sin_cos();
+    let (sb, cb) = psi[1].sin_cos();
+    Mat3::new(0.0, -sa, ca * cb, 0.0, ca, sa * cb, 1.0, 0.0, -sb)
+}
+
+/// W(Ψ)⁻¹ in closed form, or an error at the Euler singularity cos β = 0.
+pub fn euler_rate_matrix_inverse(psi: &[f64; 3]) -> Result<Mat3> {
+    let (sa, ca) = psi[0].sin_cos();
+    let (sb, cb) = psi[1].sin_cos();
+    if cb.abs() < EULER_SINGULAR_COS {
+        return Err(Error::Singular {
+            what: "Euler-rate matrix W (ZYX)".into(),
+            detail: format!(
+                "cos(beta) = {cb:.3e} at beta = {:.6} rad; condition number ~ {:.3e}",
+                psi[1],
+                1.0 / cb.abs().max(f64::MIN_POSITIVE)
+            ),
+        });
+    }
+    let t = sb / cb;
+    Ok(Mat3::new(ca * t, sa * t, 1.0, -sa, ca, 0.0, ca / cb, sa / cb, 0.0))
+}
+
+/// dW/dt along Ψ̇.
+fn euler_rate_matrix_dot(psi: &[f64; 3], psi_dot: &Vec3) -> Mat3 {
+    let (sa, ca) = psi[0].sin_cos();
+    let (sb, cb) = psi[1].sin_cos();
+    let (da, db) = (psi_dot[0], psi_dot[1]);
+    Mat3::new(
+        0.0,
+        -ca * da,
+        -sa * cb * da - ca * sb * db,
+        0.0,
+        -sa * da,
+        ca * cb * da - sa * sb * db,
+        0.0,
+        0.0,
+        -cb * db,
+    )
+}
+
+/// Task coordinates p = h(q) (paper (5)) of the end-effector, after FK.
+pub(crate) fn task_coordinates_after_fk(task: TaskSpace, ee: &Transform, out: &mut [f64]) {
+    let p = ee.pos;
+    match task {
+        TaskSpace::PlanarXY => {
+            out[0] = p.x;
+            out[1] = p.y;
+        }
+        TaskSpace::PlanarXYPhi => {
+            out[0] = p.x;
+            out[1] = p.y;
+            out[2] = ee.rot[(1, 0)].atan2(ee.rot[(0, 0)]);
+        }
+        TaskSpace::Spatial => {
+            let e = euler_zyx(&ee.rot);
+            out[..3].copy_from_slice(p.as_slice());
+            out[3..6].copy_from_slice(&e);
+        }
+    }
+}
+
+/// Writes p = h(q) into `out` (length = task dimension = n).
+pub fn task_coordinates(model: &Model, data: &mut Data, q: &[f64], out: &mut [f64]) -> Result<()> {
+    let task = model.task()?;
+    forward_kinematics(model, data, q)?;
+    if out.len() != task.dim() {
+        return Err(Error::Shape {
+            name: "task_coordinates output".into(),
+            expected: format!("({},)", task.dim()),
+            got: format!("({},)", out.len()),
+        });
+    }
+    task_coordinates_after_fk(task, &data.ee, out);
+    Ok(())
+}
+
+/// The analytic Jacobian J_a = S⁻¹·J_v (n×n) after FK and `data.jac` are filled.
+/// For planar tasks it selects the rows [v_x, v_y] or [v_x, v_y, ω_z].
+pub(crate) fn analytic_jacobian_after_jac(task: TaskSpace, data: &Data, out: &mut DMatrix<f64>) -> Result<()> {
+    let n = data.n;
+    let jv = &data.jac;
+    match task {
+        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
+            let rows: &[usize] = if task == TaskSpace::PlanarXY { &[0, 1] } else { &[0, 1, 5] };
+            for (r, &src) in rows.iter().enumerate() {
+                for c in 0..n {
+                    out[(r, c)] = jv[(src, c)];
+                }
+            }
+        }
+        TaskSpace::Spatial => {
+            let psi = euler_zyx(&data.ee.rot);
+            let winv = euler_rate_matrix_inverse(&psi)?;
+            for c in 0..n {
+                let w = Vec3::new(jv[(3, c)], jv[(4, c)], jv[(5, c)]);
+                let e = winv * w;
+                for r in 0..3 {
+                    out[(r, c)] = jv[(r, c)];
+                    out[(r + 3, c)] = e[r];
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// J̇_a = S⁻¹ J̇_v − S⁻¹ Ṡ S⁻¹ J_v after FK, `data.jac` and `data.jac_dot` are filled.
+pub(crate) fn analytic_jacobian_dot_after_jac(
+    task: TaskSpace,
+    data: &Data,
+    qd: &[f64],
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
+    let n = data.n;
+    let (jv, jd) = (&data.jac, &data.jac_dot);
+    match task {
+        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
+            let rows: &[usize] = if task == TaskSpace::PlanarXY { &[0, 1] } else { &[0, 1, 5] };
+            for (r, &src) in rows.iter().enumerate() {
+                for c in 0..n {
+                    out[(r, c)] = jd[(src, c)];
+                }
+            }
+        }
+        TaskSpace::Spatial => {
+            let psi = euler_zyx(&data.ee.rot);
+            let winv = euler_rate_matrix_inverse(&psi)?;
+            let mut omega = Vec3::zeros();
+            for c in 0..n {
+                omega += Vec3::new(jv[(3, c)], jv[(4, c)], jv[(5, c)]) * qd[c];
+            }
+            let psi_dot = winv * omega;
+            let wdot = euler_rate_matrix_dot(&psi, &psi_dot);
+            let k = winv * wdot * winv;
+            for c in 0..n {
+                let w = Vec3::new(jv[(3, c)], jv[(4, c)], jv[(5, c)]);
+                let wd = Vec3::new(jd[(3, c)], jd[(4, c)], jd[(5, c)]);
+                let e = winv * wd - k * w;
+                for r in 0..3 {
+                    out[(r, c)] = jd[(r, c)];
+                    out[(r + 3, c)] = e[r];
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Writes the analytic Jacobian J_a = ∂h/∂q (n×n) into `out`.
+pub fn analytic_jacobian(model: &Model, data: &mut Data, q: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
+    let task = model.task()?;
+    forward_kinematics(model, data, q)?;
+    check_matrix("analytic_jacobian", out.nrows(), out.ncols(), task.dim(), model.n())?;
+    let mut jac = std::mem::replace(&mut data.jac, DMatrix::zeros(0, 0));
+    jacobian_after_fk(model, data, &mut jac);
+    data.jac = jac;
+    analytic_jacobian_after_jac(task, data, out)
+}
+
+/// Writes J̇_a = d/dt J_a along q̇ (n×n) into `out`.
+pub fn analytic_jacobian_dot(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
+    let task = model.task()?;
+    forward_kinematics(model, data, q)?;
+    check_vector("qd", qd, model.n())?;
+    check_matrix("analytic_jacobian_dot", out.nrows(), out.ncols(), task.dim(), model.n())?;
+    fill_jacobians_after_fk(model, data, qd);
+    analytic_jacobian_dot_after_jac(task, data, qd, out)
+}
+
+/// Fills `data.jac` and `data.jac_dot` after FK (no allocation: the buffers are
+/// moved out and back).
+pub(crate) fn fill_jacobians_after_fk(model: &Model, data: &mut Data, qd: &[f64]) {
+    let mut jac = std::mem::replace(&mut data.jac, DMatrix::zeros(0, 0));
+    let mut jd = std::mem::replace(&mut data.jac_dot, DMatrix::zeros(0, 0));
+    jacobian_after_fk(model, data, &mut jac);
+    jacobian_dot_after_fk(model, data, qd, &mut jd);
+    data.jac = jac;
+    data.jac_dot = jd;
+}

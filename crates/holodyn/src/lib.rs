@@ -1,0 +1,28 @@
+//! # holodyn
+//!
+//! Dynamics of robot manipulators whose end-effector is held on known surfaces
+//! (holonomic constraints), transformed into constraint space and controlled by
+//! a globally stable adaptive hybrid position/force law, after S.-S. You,
+//! "A Unified Dynamic Model and Control Synthesis for Robotic Manipulators with
+//! Geometric End-Effector Constraints" (KSME J., 1996). Equation numbers in the
+//! docs, (1)…(38), are the paper's.
+//!
+//! Modules, in the order data flows:
+//! [`spatial`] → [`model`] (+ [`urdf`], [`robots`]) → [`data`] (workspace) →
+//! [`kinematics`] → [`dynamics`].
+//!
+//! Every algorithm comes as a free function `algo(&model, &mut data, inputs…, out)`
+//! writing into caller buffers without touching the heap, and as a convenience
+//! method on [`Model`] that allocates its result.
+
+pub mod data;
+pub mod dynamics;
+pub mod error;
+pub mod kinematics;
+pub mod model;
+pub mod robots;
+pub mod spatial;
+
+pub use data::Data;
+pub use error::{Error, Result};
+pub use model::{Body, JointKind, Model, TaskSpace};

@@ -1,0 +1,421 @@
+//! Spatial (6-D) algebra in Plücker coordinates, after Featherstone,
+//! *Rigid Body Dynamics Algorithms* (RBDA), ch. 2.
+//!
+//! Internally a motion vector is stored as `(ang, lin)` = (ω, v at the frame
+//! origin) and a force vector as `(ang, lin)` = (moment n about the origin, f).
+//! The public API of the crate uses `[linear; angular]` 6-vectors; this module
+//! is the only place the internal order matters.
+
+use nalgebra::{Matrix3, Vector3};
+
+pub type Vec3 = Vector3<f64>;
+pub type Mat3 = Matrix3<f64>;
+
+/// The cross-product matrix `[a×]`, so that `skew(a) * b == a.cross(&b)`.
+#[inline]
+pub fn skew(a: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// A spatial motion vector (twist or spatial acceleration).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    pub ang: Vec3,
+    pub lin: Vec3,
+}
+
+/// A spatial force vector (wrench).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Force {
+    pub ang: Vec3,
+    pub lin: Vec3,
+}
+
+impl Motion {
+    pub const ZERO: Motion = Motion {
+        ang: Vec3::new(0.0, 0.0, 0.0),
+        lin: Vec3::new(0.0, 0.0, 0.0),
+    };
+    #[inline]
+    pub fn new(ang: Vec3, lin: Vec3) -> Self {
+        Self { ang, lin }
+    }
+    /// Motion cross product `self ×ₘ m` (RBDA eq. 2.31).
+    #[inline]
+    pub fn cross_motion(&self, m: &Motion) -> Motion {
+        Motion {
+            ang: self.ang.cross(&m.ang),
+            lin: self.ang.cross(&m.lin) + self.lin.cross(&m.ang),
+        }
+    }
+    /// Force cross product `self ×* f` (RBDA eq. 2.32).
+    #[inline]
+    pub fn cross_force(&self, f: &Force) -> Force {
+        Force {
+            ang: self.ang.cross(&f.ang) + self.lin.cross(&f.lin),
+            lin: self.ang.cross(&f.lin),
+        }
+    }
+    /// Power pairing `self · f`.
+    #[inline]
+    pub fn dot(&self, f: &Force) -> f64 {
+        self.ang.dot(&f.ang) + self.lin.dot(&f.lin)
+    }
+    #[inline]
+    pub fn scale(&self, s: f64) -> Motion {
+        Motion {
+            ang: self.ang * s,
+            lin: self.lin * s,
+        }
+    }
+}
+
+impl std::ops::Add for Motion {
+    type Output = Motion;
+    #[inline]
+    fn add(self, o: Motion) -> Motion {
+        Motion {
+            ang: self.ang + o.ang,
+            lin: self.lin + o.lin,
+        }
+    }
+}
+
+impl std::ops::AddAssign for Motion {
+    #[inline]
+    fn add_assign(&mut self, o: Motion) {
+        self.ang += o.ang;
+        self.lin += o.lin;
+    }
+}
+
+impl Force {
+    pub const ZERO: Force = Force {
+        ang: Vec3::new(0.0, 0.0, 0.0),
+        lin: Vec3::new(0.0, 0.0, 0.0),
+    };
+    #[inline]
+    pub fn scale(&self, s: f64) -> Force {
+        Force {
+            ang: self.ang * s,
+            lin: self.lin * s,
+        }
+    }
+}
+
+impl std::ops::Add for Force {
+    type Output = Force;
+    #[inline]
+    fn add(self, o: Force) -> Force {
+        Force {
+            ang: self.ang + o.ang,
+            lin: self.lin + o.lin,
+        }
+    }
+}
+
+impl std::ops::AddAssign for Force {
+    #[inline]
+    fn add_assign(&mut self, o: Force) {
+        self.ang += o.ang;
+        self.lin += o.lin;
+    }
+}
+
+/// A rigid placement of a child frame in a parent frame: `rot` holds the
+/// child's axes in parent coordinates (R), `pos` the child's origin in parent
+/// coordinates (p). As a Plücker transform it maps parent coordinates to child
+/// coordinates, X = [Rᵀ 0; −Rᵀ p× Rᵀ] (RBDA eq. 2.24 with E = Rᵀ, r = p).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    pub rot: Mat3,
+    pub pos: Vec3,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+impl Transform {
+    pub const IDENTITY: Transform = Transform {
+        rot: Mat3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+        pos: Vec3::new(0.0, 0.0, 0.0),
+    };
+
+    pub fn new(rot: Mat3, pos: Vec3) -> Self {
+        Self { rot, pos }
+    }
+
+    /// Placement from URDF-style `xyz` and `rpy` (R = Rz(yaw)·Ry(pitch)·Rx(roll)).
+    pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
+        Self {
+            rot: rot_zyx(rpy[2], rpy[1], rpy[0]),
+            pos: Vec3::new(xyz[0], xyz[1], xyz[2]),
+        }
+    }
+
+    /// Composition: `self` places B in A, `other` places C in B; the result places C in A.
+    #[inline]
+    pub fn compose(&self, other: &Transform) -> Transform {
+        Transform {
+            rot: self.rot * other.rot,
+            pos: self.pos + self.rot * other.pos,
+        }
+    }
+
+    /// The inverse placement (A in B).
+    pub fn inverse(&self) -> Transform {
+        let rt = self.rot.transpose();
+        Transform {
+            rot: rt,
+            pos: -(rt * self.pos),
+        }
+    }
+
+    /// A point given in child coordinates, in parent coordinates.
+    #[inline]
+    pub fn point_to_parent(&self, x: &Vec3) -> Vec3 {
+        self.pos + self.rot * x
+    }
+
+    /// Motion vector from parent to child coordinates (X m).
+    #[inline]
+    pub fn motion_to_child(&self, m: &Motion) -> Motion {
+        let rt = self.rot.transpose();
+        Motion {
+            ang: rt * m.ang,
+            lin: rt * (m.lin - self.pos.cross(&m.ang)),
+        }
+    }
+
+    /// Motion vector from child to parent coordinates (X⁻¹ m).
+    #[inline]
+    pub fn motion_to_parent(&self, m: &Motion) -> Motion {
+        let ang = self.rot * m.ang;
+        Motion {
+            ang,
+            lin: self.rot * m.lin + self.pos.cross(&ang),
+        }
+    }
+
+    /// Force vector from child to parent coordinates (Xᵀ f).
+    #[inline]
+    pub fn force_to_parent(&self, f: &Force) -> Force {
+        let lin = self.rot * f.lin;
+        Force {
+            ang: self.rot * f.ang + self.pos.cross(&lin),
+            lin,
+        }
+    }
+
+    /// Force vector from parent to child coordinates (X⁻ᵀ f).
+    #[inline]
+    pub fn force_to_child(&self, f: &Force) -> Force {
+        let rt = self.rot.transpose();
+        Force {
+            ang: rt * (f.ang - self.pos.cross(&f.lin)),
+            lin: rt * f.lin,
+        }
+    }
+
+    /// A rigid-body inertia given in child coordinates, in parent coordinates (Xᵀ I X).
+    #[inline]
+    pub fn inertia_to_parent(&self, i: &Inertia) -> Inertia {
+        let rh = self.rot * i.h;
+        let h = rh + self.pos * i.mass;
+        let px = skew(&self.pos);
+        let rot_i = self.rot * i.rot * self.rot.transpose();
+        Inertia {
+            mass: i.mass,
+            h,
+            rot: rot_i - px * skew(&rh) - skew(&h) * px,
+        }
+    }
+}
+
+/// Rotation R = Rz(a)·Ry(b)·Rx(c), the ZYX convention of the paper's (1) and of URDF's rpy
+/// (with a = yaw, b = pitch, c = roll).
+pub fn rot_zyx(a: f64, b: f64, c: f64) -> Mat3 {
+    let (sa, ca) = a.sin_cos();
+    let (sb, cb) = b.sin_cos();
+    let (sc, cc) = c.sin_cos();
+    Mat3::new(
+        ca * cb,
+        ca * sb * sc - sa * cc,
+        ca * sb * cc + sa * sc,
+        sa * cb,
+        sa * sb * sc + ca * cc,
+        sa * sb * cc - ca * sc,
+        -sb,
+        cb * sc,
+        cb * cc,
+    )
+}
+
+/// Rotation by `angle` about the unit vector `axis` (Rodrigues' formula).
+#[inline]
+pub fn rot_axis(axis: &Vec3, angle: f64) -> Mat3 {
+    let (s, c) = angle.sin_cos();
+    let t = 1.0 - c;
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    Mat3::new(
+        t * x * x + c,
+        t * x * y - s * z,
+        t * x * z + s * y,
+        t * x * y + s * z,
+        t * y * y + c,
+        t * y * z - s * x,
+        t * x * z - s * y,
+        t * y * z + s * x,
+        t * z * z + c,
+    )
+}
+
+/// A rigid-body spatial inertia about a frame origin: mass m, first moment
+/// h = m·c and rotational inertia Ī about the origin (not the centre of mass),
+/// so that I = [Ī, h×; −h×... ] in the `(ang, lin)` order (RBDA eq. 2.63).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertia {
+    pub mass: f64,
+    pub h: Vec3,
+    pub rot: Mat3,
+}
+
+impl Default for Inertia {
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
+impl Inertia {
+    pub const ZERO: Inertia = Inertia {
+        mass: 0.0,
+        h: Vec3::new(0.0, 0.0, 0.0),
+        rot: Mat3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
+    /// From mass, centre of mass `com` and rotational inertia `i_com` about the
+    /// centre of mass (both in the body frame): Ī = I_c + m(|c|²·1 − c cᵀ).
+    pub fn from_com(mass: f64, com: Vec3, i_com: Mat3) -> Self {
+        let cx = skew(&com);
+        Inertia {
+            mass,
+            h: com * mass,
+            rot: i_com - cx * cx * mass,
+        }
+    }
+
+    /// The 10 parameters `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`
+    /// about the frame origin (Pinocchio's order).
+    pub fn to_parameters(&self) -> [f64; 10] {
+        let r = &self.rot;
+        [
+            self.mass,
+            self.h.x,
+            self.h.y,
+            self.h.z,
+            r[(0, 0)],
+            r[(0, 1)],
+            r[(1, 1)],
+            r[(0, 2)],
+            r[(1, 2)],
+            r[(2, 2)],
+        ]
+    }
+
+    /// Inverse of [`Inertia::to_parameters`].
+    pub fn from_parameters(p: &[f64]) -> Self {
+        Inertia {
+            mass: p[0],
+            h: Vec3::new(p[1], p[2], p[3]),
+            rot: Mat3::new(p[4], p[5], p[7], p[5], p[6], p[8], p[7], p[8], p[9]),
+        }
+    }
+
+    /// Centre of mass (zero for a massless body).
+    pub fn com(&self) -> Vec3 {
+        if self.mass > 0.0 {
+            self.h / self.mass
+        } else {
+            Vec3::zeros()
+        }
+    }
+
+    /// `I·m` for a motion vector m.
+    #[inline]
+    pub fn mul_motion(&self, m: &Motion) -> Force {
+        Force {
+            ang: self.rot * m.ang + self.h.cross(&m.lin),
+            lin: m.lin * self.mass - self.h.cross(&m.ang),
+        }
+    }
+}
+
+impl std::ops::Add for Inertia {
+    type Output = Inertia;
+    fn add(self, o: Inertia) -> Inertia {
+        Inertia {
+            mass: self.mass + o.mass,
+            h: self.h + o.h,
+            rot: self.rot + o.rot,
+        }
+    }
+}
+
+impl std::ops::AddAssign for Inertia {
+    fn add_assign(&mut self, o: Inertia) {
+        self.mass += o.mass;
+        self.h += o.h;
+        self.rot += o.rot;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_transform() -> Transform {
+        Transform::from_xyz_rpy([0.3, -0.2, 0.5], [0.4, -0.7, 1.1])
+    }
+
+    #[test]
+    fn motion_round_trip_and_power_invariance() {
+        let x = sample_transform();
+        let m = Motion::new(Vec3::new(0.1, 0.2, -0.3), Vec3::new(1.0, -2.0, 0.5));
+        let f = Force {
+            ang: Vec3::new(-0.4, 0.9, 0.2),
+            lin: Vec3::new(0.3, 0.1, -1.2),
+        };
+        let back = x.motion_to_parent(&x.motion_to_child(&m));
+        assert!((back.ang - m.ang).norm() < 1e-14 && (back.lin - m.lin).norm() < 1e-14);
+        // power is frame-invariant: (X m)·(X⁻ᵀ f) = m·f
+        let p1 = x.motion_to_child(&m).dot(&x.force_to_child(&f));
+        assert!((p1 - m.dot(&f)).abs() < 1e-13);
+        let fb = x.force_to_parent(&x.force_to_child(&f));
+        assert!((fb.ang - f.ang).norm() < 1e-14);
+    }
+
+    #[test]
+    fn inertia_transform_matches_point_masses() {
+        // two point masses: transforming the inertia equals building it in the parent frame
+        let x = sample_transform();
+        let c1 = Vec3::new(0.2, 0.1, -0.3);
+        let c2 = Vec3::new(-0.1, 0.4, 0.2);
+        let i_child = Inertia::from_com(2.0, c1, Mat3::zeros()) + Inertia::from_com(0.5, c2, Mat3::zeros());
+        let i_parent = Inertia::from_com(2.0, x.point_to_parent(&c1), Mat3::zeros())
+            + Inertia::from_com(0.5, x.point_to_parent(&c2), Mat3::zeros());
+        let t = x.inertia_to_parent(&i_child);
+        assert!((t.h - i_parent.h).norm() < 1e-13);
+        assert!((t.rot - i_parent.rot).norm() < 1e-13);
+    }
+
+    #[test]
+    fn parameters_round_trip() {
+        let i = Inertia::from_com(1.5, Vec3::new(0.1, 0.2, 0.3), Mat3::new(0.1, 0.01, 0.02, 0.01, 0.2, 0.03, 0.02, 0.03, 0.3));
+        let p = i.to_parameters();
+        let j = Inertia::from_parameters(&p);
+        assert_eq!(i, j);
+    }
+}
