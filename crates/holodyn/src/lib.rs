@@ -20,6 +20,7 @@ pub mod dynamics;
 pub mod error;
 pub mod kinematics;
 pub mod model;
+pub mod regressor;
 pub mod robots;
 pub mod spatial;
 
