@@ -76,7 +76,13 @@ pub fn check_finite(name: &str, x: &[f64]) -> Result<()> {
 
 /// Checks that an output buffer has the given number of rows and columns.
 #[inline]
-pub fn check_matrix(name: &str, rows: usize, cols: usize, want_rows: usize, want_cols: usize) -> Result<()> {
+pub fn check_matrix(
+    name: &str,
+    rows: usize,
+    cols: usize,
+    want_rows: usize,
+    want_cols: usize,
+) -> Result<()> {
     if rows != want_rows || cols != want_cols {
         return Err(Error::Shape {
             name: name.to_string(),

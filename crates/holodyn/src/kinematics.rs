@@ -91,7 +91,13 @@ fn body_velocities(model: &Model, data: &mut Data, qd: &[f64]) -> Vec3 {
 /// Writes J̇_v = d/dt J_v(q(t)) along q̇ into `out` (6×n): the classical time
 /// derivative of the world-aligned Jacobian, as a full matrix (it multiplies
 /// vectors other than q̇ in the constraint-space model).
-pub fn jacobian_dot(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
+pub fn jacobian_dot(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
     forward_kinematics(model, data, q)?;
     check_vector("qd", qd, model.n())?;
     check_matrix("jacobian_dot", out.nrows(), out.ncols(), 6, model.n())?;
@@ -99,7 +105,12 @@ pub fn jacobian_dot(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], out: 
     Ok(())
 }
 
-pub(crate) fn jacobian_dot_after_fk(model: &Model, data: &mut Data, qd: &[f64], out: &mut DMatrix<f64>) {
+pub(crate) fn jacobian_dot_after_fk(
+    model: &Model,
+    data: &mut Data,
+    qd: &[f64],
+    out: &mut DMatrix<f64>,
+) {
     let pe_dot = body_velocities(model, data, qd);
     let pe = data.ee.pos;
     for (i, b) in model.bodies.iter().enumerate() {
@@ -121,7 +132,12 @@ pub(crate) fn jacobian_dot_after_fk(model: &Model, data: &mut Data, qd: &[f64], 
 
 /// J̇_v·q̇ by the classical-acceleration route (one O(n) pass with q̈ = 0):
 /// `[p̈_ee; ω̇]` of the end-effector when the joints do not accelerate.
-pub fn jacobian_dot_times_velocity(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<[f64; 6]> {
+pub fn jacobian_dot_times_velocity(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<[f64; 6]> {
     forward_kinematics(model, data, q)?;
     check_vector("qd", qd, model.n())?;
     let mut omega = Vec3::zeros();
@@ -144,7 +160,14 @@ pub fn jacobian_dot_times_velocity(model: &Model, data: &mut Data, q: &[f64], qd
     }
     let r = data.ee.pos - prev_pos;
     pddot += omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
-    Ok([pddot.x, pddot.y, pddot.z, omega_dot.x, omega_dot.y, omega_dot.z])
+    Ok([
+        pddot.x,
+        pddot.y,
+        pddot.z,
+        omega_dot.x,
+        omega_dot.y,
+        omega_dot.z,
+    ])
 }
 
 /// ZYX Euler angles `[α, β, γ]` with R = Rz(α)·Ry(β)·Rx(γ) (paper (1)),
@@ -178,7 +201,17 @@ pub fn euler_rate_matrix_inverse(psi: &[f64; 3]) -> Result<Mat3> {
         });
     }
     let t = sb / cb;
-    Ok(Mat3::new(ca * t, sa * t, 1.0, -sa, ca, 0.0, ca / cb, sa / cb, 0.0))
+    Ok(Mat3::new(
+        ca * t,
+        sa * t,
+        1.0,
+        -sa,
+        ca,
+        0.0,
+        ca / cb,
+        sa / cb,
+        0.0,
+    ))
 }
 
 /// dW/dt along Ψ̇.
@@ -237,12 +270,20 @@ pub fn task_coordinates(model: &Model, data: &mut Data, q: &[f64], out: &mut [f6
 
 /// The analytic Jacobian J_a = S⁻¹·J_v (n×n) after FK and `data.jac` are filled.
 /// For planar tasks it selects the rows [v_x, v_y] or [v_x, v_y, ω_z].
-pub(crate) fn analytic_jacobian_after_jac(task: TaskSpace, data: &Data, out: &mut DMatrix<f64>) -> Result<()> {
+pub(crate) fn analytic_jacobian_after_jac(
+    task: TaskSpace,
+    data: &Data,
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
     let n = data.n;
     let jv = &data.jac;
     match task {
         TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
-            let rows: &[usize] = if task == TaskSpace::PlanarXY { &[0, 1] } else { &[0, 1, 5] };
+            let rows: &[usize] = if task == TaskSpace::PlanarXY {
+                &[0, 1]
+            } else {
+                &[0, 1, 5]
+            };
             for (r, &src) in rows.iter().enumerate() {
                 for c in 0..n {
                     out[(r, c)] = jv[(src, c)];
@@ -276,7 +317,11 @@ pub(crate) fn analytic_jacobian_dot_after_jac(
     let (jv, jd) = (&data.jac, &data.jac_dot);
     match task {
         TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
-            let rows: &[usize] = if task == TaskSpace::PlanarXY { &[0, 1] } else { &[0, 1, 5] };
+            let rows: &[usize] = if task == TaskSpace::PlanarXY {
+                &[0, 1]
+            } else {
+                &[0, 1, 5]
+            };
             for (r, &src) in rows.iter().enumerate() {
                 for c in 0..n {
                     out[(r, c)] = jd[(src, c)];
@@ -308,10 +353,21 @@ pub(crate) fn analytic_jacobian_dot_after_jac(
 }
 
 /// Writes the analytic Jacobian J_a = ∂h/∂q (n×n) into `out`.
-pub fn analytic_jacobian(model: &Model, data: &mut Data, q: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
+pub fn analytic_jacobian(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
     let task = model.task()?;
     forward_kinematics(model, data, q)?;
-    check_matrix("analytic_jacobian", out.nrows(), out.ncols(), task.dim(), model.n())?;
+    check_matrix(
+        "analytic_jacobian",
+        out.nrows(),
+        out.ncols(),
+        task.dim(),
+        model.n(),
+    )?;
     let mut jac = std::mem::replace(&mut data.jac, DMatrix::zeros(0, 0));
     jacobian_after_fk(model, data, &mut jac);
     data.jac = jac;
@@ -329,7 +385,13 @@ pub fn analytic_jacobian_dot(
     let task = model.task()?;
     forward_kinematics(model, data, q)?;
     check_vector("qd", qd, model.n())?;
-    check_matrix("analytic_jacobian_dot", out.nrows(), out.ncols(), task.dim(), model.n())?;
+    check_matrix(
+        "analytic_jacobian_dot",
+        out.nrows(),
+        out.ncols(),
+        task.dim(),
+        model.n(),
+    )?;
     fill_jacobians_after_fk(model, data, qd);
     analytic_jacobian_dot_after_jac(task, data, qd, out)
 }
@@ -343,4 +405,38 @@ pub(crate) fn fill_jacobians_after_fk(model: &Model, data: &mut Data, qd: &[f64]
     jacobian_dot_after_fk(model, data, qd, &mut jd);
     data.jac = jac;
     data.jac_dot = jd;
+}
+
+/// Allocating conveniences: each makes a fresh [`Data`] and returns its result.
+impl Model {
+    pub fn ee_pose(&self, q: &[f64]) -> Result<Transform> {
+        ee_pose(self, &mut Data::new(self), q)
+    }
+    pub fn jacobian(&self, q: &[f64]) -> Result<DMatrix<f64>> {
+        let mut out = DMatrix::zeros(6, self.n());
+        jacobian(self, &mut Data::new(self), q, &mut out)?;
+        Ok(out)
+    }
+    pub fn jacobian_dot(&self, q: &[f64], qd: &[f64]) -> Result<DMatrix<f64>> {
+        let mut out = DMatrix::zeros(6, self.n());
+        jacobian_dot(self, &mut Data::new(self), q, qd, &mut out)?;
+        Ok(out)
+    }
+    pub fn task_coordinates(&self, q: &[f64]) -> Result<Vec<f64>> {
+        let mut out = vec![0.0; self.task()?.dim()];
+        task_coordinates(self, &mut Data::new(self), q, &mut out)?;
+        Ok(out)
+    }
+    pub fn analytic_jacobian(&self, q: &[f64]) -> Result<DMatrix<f64>> {
+        let d = self.task()?.dim();
+        let mut out = DMatrix::zeros(d, self.n());
+        analytic_jacobian(self, &mut Data::new(self), q, &mut out)?;
+        Ok(out)
+    }
+    pub fn analytic_jacobian_dot(&self, q: &[f64], qd: &[f64]) -> Result<DMatrix<f64>> {
+        let d = self.task()?.dim();
+        let mut out = DMatrix::zeros(d, self.n());
+        analytic_jacobian_dot(self, &mut Data::new(self), q, qd, &mut out)?;
+        Ok(out)
+    }
 }

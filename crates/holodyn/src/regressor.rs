@@ -25,7 +25,13 @@ pub fn regressor(
     for (name, x) in [("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)] {
         check_vector(name, x, n)?;
     }
-    check_matrix("regressor output", out.nrows(), out.ncols(), n, PARAMS_PER_BODY * n)?;
+    check_matrix(
+        "regressor output",
+        out.nrows(),
+        out.ncols(),
+        n,
+        PARAMS_PER_BODY * n,
+    )?;
     crate::kinematics::fk_unchecked(model, data, q);
     regressor_after_fk(model, data, qd, qd_r, qdd_r, out);
     Ok(())
@@ -46,7 +52,9 @@ pub(crate) fn regressor_after_fk(
     for j in 0..PARAMS_PER_BODY * n {
         theta.iter_mut().for_each(|t| *t = 0.0);
         theta[j] = 1.0;
-        let m = model.with_parameters(&theta).expect("unit parameters are finite");
+        let m = model
+            .with_parameters(&theta)
+            .expect("unit parameters are finite");
         crate::dynamics::rnea_reference_after_fk(&m, data, qd, qd_r, qdd_r, true, &mut tau);
         for i in 0..n {
             out[(i, j)] = tau[i];

@@ -403,7 +403,8 @@ mod tests {
         let x = sample_transform();
         let c1 = Vec3::new(0.2, 0.1, -0.3);
         let c2 = Vec3::new(-0.1, 0.4, 0.2);
-        let i_child = Inertia::from_com(2.0, c1, Mat3::zeros()) + Inertia::from_com(0.5, c2, Mat3::zeros());
+        let i_child =
+            Inertia::from_com(2.0, c1, Mat3::zeros()) + Inertia::from_com(0.5, c2, Mat3::zeros());
         let i_parent = Inertia::from_com(2.0, x.point_to_parent(&c1), Mat3::zeros())
             + Inertia::from_com(0.5, x.point_to_parent(&c2), Mat3::zeros());
         let t = x.inertia_to_parent(&i_child);
@@ -413,7 +414,11 @@ mod tests {
 
     #[test]
     fn parameters_round_trip() {
-        let i = Inertia::from_com(1.5, Vec3::new(0.1, 0.2, 0.3), Mat3::new(0.1, 0.01, 0.02, 0.01, 0.2, 0.03, 0.02, 0.03, 0.3));
+        let i = Inertia::from_com(
+            1.5,
+            Vec3::new(0.1, 0.2, 0.3),
+            Mat3::new(0.1, 0.01, 0.02, 0.01, 0.2, 0.03, 0.02, 0.03, 0.3),
+        );
         let p = i.to_parameters();
         let j = Inertia::from_parameters(&p);
         assert_eq!(i, j);
