@@ -1,1 +1,20 @@
+//! PyO3 bindings of holodyn: conversion and error mapping only, no maths.
+//! One file per core module that it exposes.
 
+use pyo3::prelude::*;
+
+mod convert;
+mod model;
+
+#[pymodule]
+fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("HolodynError", py.get_type::<convert::HolodynError>())?;
+    m.add("SingularError", py.get_type::<convert::SingularError>())?;
+    m.add("ConvergenceError", py.get_type::<convert::ConvergenceError>())?;
+    m.add_class::<model::PyModel>()?;
+    m.add_function(wrap_pyfunction!(model::planar, m)?)?;
+    m.add_function(wrap_pyfunction!(model::puma560, m)?)?;
+    Ok(())
+}

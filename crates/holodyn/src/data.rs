@@ -32,9 +32,6 @@ pub struct Data {
     pub(crate) jac: DMatrix<f64>,
     pub(crate) jac_dot: DMatrix<f64>,
     pub(crate) mat_a: DMatrix<f64>,
-    pub(crate) mat_b: DMatrix<f64>,
-    pub(crate) vec_a: DVector<f64>,
-    pub(crate) vec_b: DVector<f64>,
     pub(crate) zeros: DVector<f64>,
 }
 
@@ -58,9 +55,6 @@ impl Data {
             jac: DMatrix::zeros(6, n),
             jac_dot: DMatrix::zeros(6, n),
             mat_a: DMatrix::zeros(n, n),
-            mat_b: DMatrix::zeros(n, n),
-            vec_a: DVector::zeros(n),
-            vec_b: DVector::zeros(n),
             zeros: DVector::zeros(n),
         }
     }
