@@ -23,6 +23,7 @@ pub mod model;
 pub mod regressor;
 pub mod robots;
 pub mod spatial;
+pub mod urdf;
 
 pub use data::Data;
 pub use error::{Error, Result};
