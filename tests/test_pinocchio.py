@@ -63,14 +63,13 @@ def test_ee_pose_jacobian(pair):
 def test_jacobian_dot(pair):
     """J̇_v is the classical derivative of the world-aligned Jacobian: checked
     against central differences of J along q̇, and J̇_v q̇ against Pinocchio's
-    classical end-effector acceleration at q̈ = 0. Pinocchio's
-    getFrameJacobianTimeVariation(LOCAL_WORLD_ALIGNED) differs from it in the
-    linear rows (it is not d/dt of the LWA Jacobian); we assert that too."""
+    classical end-effector acceleration at q̈ = 0. NOTES.md warns that
+    getFrameJacobianTimeVariation(LOCAL_WORLD_ALIGNED) has not always been the
+    classical J̇; with pin 4.1 it is, and this asserts that it equals ours."""
     name, arm, pm, fid = pair
     pd = pm.createData()
     Q, QD, _ = random_states(arm.n, seed=4)
     h = 1e-6
-    differs = 0
     for q, qd in zip(Q, QD):
         jd = arm.jacobian_dot(q, qd)
         fd = (arm.jacobian(q + h * qd) - arm.jacobian(q - h * qd)) / (2 * h)
@@ -83,9 +82,7 @@ def test_jacobian_dot(pair):
         assert rel(arm.jacobian_dot_times_velocity(q, qd), ref) < TOL
         pin.computeJointJacobiansTimeVariation(pm, pd, q, qd)
         jd_pin = pin.getFrameJacobianTimeVariation(pm, pd, fid, LWA)
-        assert rel(jd[3:], jd_pin[3:]) < TOL  # angular rows agree
-        differs += rel(jd[:3], jd_pin[:3]) > 1e-6
-    assert differs > len(Q) // 2
+        assert rel(jd, jd_pin) < TOL
 
 
 def test_batch_forms_equal_single_calls(pair):
