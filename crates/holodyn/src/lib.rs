@@ -9,12 +9,13 @@
 //!
 //! Modules, in the order data flows:
 //! [`spatial`] → [`model`] (+ [`urdf`], [`robots`]) → [`data`] (workspace) →
-//! [`kinematics`] → [`dynamics`].
+//! [`kinematics`] → [`dynamics`] → [`regressor`] → [`constraint`].
 //!
 //! Every algorithm comes as a free function `algo(&model, &mut data, inputs…, out)`
 //! writing into caller buffers without touching the heap, and as a convenience
 //! method on [`Model`] that allocates its result.
 
+pub mod constraint;
 pub mod data;
 pub mod dynamics;
 pub mod error;

@@ -1,0 +1,215 @@
+//! Inverse kinematics in constraint coordinates: find q with X_c(q) = target,
+//! e.g. x_f = 0 (on the surface) at a chosen tangential position x_p. Used to
+//! put start states on the surface (DESIGN.md, "Plant and environment").
+//!
+//! Levenberg–Marquardt on r(q) = X_c(q) − target with the Jacobian J_c:
+//! (J_cᵀ J_c + λ μ I) δ = −J_cᵀ r, μ = tr(J_cᵀ J_c)/n, a step is kept only if
+//! it lowers ‖r‖ (then λ ← λ/3, otherwise λ ← 4λ and retry). Small λ is
+//! Newton's method, so convergence is quadratic near a regular solution.
+//! Differences of angle coordinates ([`Surface::is_angle`]) are wrapped to
+//! (−π, π].
+
+use std::sync::Arc;
+
+use nalgebra::DMatrix;
+
+use super::lu::{lu_in_place, lu_solve};
+use super::space::ConstraintSpace;
+use super::surface::Surface;
+use crate::data::Data;
+use crate::error::{check_vector, Error, Result};
+use crate::model::Model;
+
+/// Options of [`solve_ik`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkOptions {
+    /// Maximum number of Levenberg–Marquardt iterations (accepted or rejected steps).
+    pub max_iter: usize,
+    /// Convergence when ‖X_c(q) − target‖₂ ≤ tol (angle differences wrapped).
+    pub tol: f64,
+    /// Initial relative damping λ.
+    pub damping: f64,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            max_iter: 200,
+            tol: 1e-12,
+            damping: 1e-6,
+        }
+    }
+}
+
+/// The result of a converged [`solve_ik`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct IkSolution {
+    /// Joint positions with X_c(q) = target.
+    pub q: Vec<f64>,
+    /// Iterations used.
+    pub iterations: usize,
+    /// Final ‖X_c(q) − target‖₂.
+    pub residual: f64,
+}
+
+/// Wraps an angle difference to (−π, π].
+pub fn wrap_angle(x: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let y = (x + PI).rem_euclid(TAU) - PI;
+    if y <= -PI {
+        y + TAU
+    } else {
+        y
+    }
+}
+
+const LAMBDA_MAX: f64 = 1e12;
+
+/// Solves X_c(q) = `target` from the guess `q0`. Errors: the evaluation
+/// errors of [`ConstraintSpace::update_kinematics`] at `q0`, and
+/// [`Error::NoConvergence`] with the final residual when the target is
+/// unreachable or the iteration stalls.
+pub fn solve_ik(
+    model: &Model,
+    surface: Arc<dyn Surface>,
+    target: &[f64],
+    q0: &[f64],
+    opts: IkOptions,
+) -> Result<IkSolution> {
+    let mut cs = ConstraintSpace::new(model, surface)?;
+    let mut data = Data::new(model);
+    cs.solve_ik(model, &mut data, target, q0, opts)
+}
+
+/// Puts the end-effector on the surface: solves x_f = 0 while keeping the
+/// tangential coordinates x_p of the guess `q0`.
+pub fn project_onto_surface(
+    model: &Model,
+    surface: Arc<dyn Surface>,
+    q0: &[f64],
+    opts: IkOptions,
+) -> Result<IkSolution> {
+    let mut cs = ConstraintSpace::new(model, surface)?;
+    let mut data = Data::new(model);
+    cs.update_kinematics(model, &mut data, q0)?;
+    let mut target = cs.x_c().to_vec();
+    target[..cs.m()].iter_mut().for_each(|x| *x = 0.0);
+    cs.solve_ik(model, &mut data, &target, q0, opts)
+}
+
+impl ConstraintSpace {
+    /// [`solve_ik`] reusing this workspace (its state afterwards is the
+    /// kinematics at the returned q, or undefined on error).
+    pub fn solve_ik(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        target: &[f64],
+        q0: &[f64],
+        opts: IkOptions,
+    ) -> Result<IkSolution> {
+        let n = self.n();
+        check_vector("target", target, n)?;
+        check_vector("q0", q0, n)?;
+        if !(opts.tol > 0.0) || !(opts.damping >= 0.0) || opts.max_iter == 0 {
+            return Err(Error::Invalid(format!(
+                "IK options need tol > 0, damping >= 0, max_iter > 0 (got {opts:?})"
+            )));
+        }
+        let surface = self.surface().clone();
+        let residual = |cs: &ConstraintSpace, e: &mut [f64]| -> f64 {
+            for i in 0..n {
+                let d = cs.x_c()[i] - target[i];
+                e[i] = if surface.is_angle(i) {
+                    wrap_angle(d)
+                } else {
+                    d
+                };
+            }
+            e.iter().map(|v| v * v).sum::<f64>().sqrt()
+        };
+        let mut q = q0.to_vec();
+        let mut q_try = vec![0.0; n];
+        let mut e = vec![0.0; n];
+        let mut e_try = vec![0.0; n];
+        let mut step = vec![0.0; n];
+        let mut jac = DMatrix::zeros(n, n);
+        let mut a = DMatrix::zeros(n, n);
+        let mut piv = vec![0; n];
+
+        self.update_kinematics(model, data, &q)?;
+        jac.copy_from(self.j_c());
+        let mut r = residual(self, &mut e);
+        let mut lambda = opts.damping;
+        let mut it = 0;
+        while it < opts.max_iter {
+            if r <= opts.tol {
+                break;
+            }
+            it += 1;
+            // (JᵀJ + λ μ I) δ = −Jᵀ e
+            a.gemm_tr(1.0, &jac, &jac, 0.0);
+            let mu = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n as f64;
+            for i in 0..n {
+                a[(i, i)] += lambda * mu.max(f64::MIN_POSITIVE);
+                let mut s = 0.0;
+                for k in 0..n {
+                    s -= jac[(k, i)] * e[k];
+                }
+                step[i] = s;
+            }
+            let solved = lu_in_place(&mut a, &mut piv).is_ok();
+            if solved {
+                lu_solve(&a, &piv, &mut step);
+            }
+            let mut accepted = false;
+            if solved && step.iter().all(|v| v.is_finite()) {
+                for i in 0..n {
+                    q_try[i] = q[i] + step[i];
+                }
+                if self.update_kinematics(model, data, &q_try).is_ok() {
+                    let r_try = residual(self, &mut e_try);
+                    if r_try < r {
+                        accepted = true;
+                        q.copy_from_slice(&q_try);
+                        e.copy_from_slice(&e_try);
+                        jac.copy_from(self.j_c());
+                        r = r_try;
+                        lambda = (lambda / 3.0).max(1e-15);
+                    }
+                }
+            }
+            if !accepted {
+                lambda = if lambda > 0.0 { lambda * 4.0 } else { 1e-9 };
+                let tiny =
+                    step.iter().map(|v| v * v).sum::<f64>().sqrt() <= 1e-15 * (1.0 + norm(&q));
+                if lambda > LAMBDA_MAX || (solved && tiny) {
+                    break;
+                }
+            }
+        }
+        // leave the workspace at the final q
+        self.update_kinematics(model, data, &q)?;
+        let r = residual(self, &mut e);
+        if r <= opts.tol {
+            Ok(IkSolution {
+                q,
+                iterations: it,
+                residual: r,
+            })
+        } else {
+            Err(Error::NoConvergence(format!(
+                "inverse kinematics on surface '{}' stopped after {it} iterations with \
+                 |X_c - target| = {r:.3e} > tol {:.1e} (target unreachable or poor initial guess); \
+                 X_c = {:?}, target = {target:?}",
+                surface.name(),
+                opts.tol,
+                self.x_c()
+            )))
+        }
+    }
+}
+
+fn norm(x: &[f64]) -> f64 {
+    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
