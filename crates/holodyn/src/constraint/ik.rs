@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use nalgebra::DMatrix;
 
-use super::lu::{lu_in_place, lu_solve};
+use super::dense::{lu_in_place, lu_solve};
 use super::space::ConstraintSpace;
 use super::surface::Surface;
 use crate::data::Data;

@@ -6,7 +6,7 @@
 //! * [`space`]: the allocation-free [`ConstraintSpace`] workspace;
 //! * [`ik`]: [`solve_ik`] (Levenberg–Marquardt on X_c(q) − target).
 
-mod lu;
+mod dense;
 
 pub mod ik;
 pub mod space;

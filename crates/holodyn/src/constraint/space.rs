@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use nalgebra::{DMatrix, DMatrixView};
 
-use super::lu::{lu_in_place, lu_inverse, lu_solve, lu_solve_transpose, norm1};
+use super::dense::{gemm, gemm_tn, lu_in_place, lu_inverse, lu_solve, lu_solve_transpose, norm1};
 use super::surface::{check_orthogonality_value, orthogonality_residual, Surface};
 use crate::data::Data;
 use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_after_fk, rnea_after_fk};
@@ -212,8 +212,8 @@ impl ConstraintSpace {
         // J̇_c = J̇_φ J_a + J_φ J̇_a
         self.surface
             .eval_dot(&self.p, &self.p_dot, &mut self.j_phi_dot)?;
-        self.j_c_dot.gemm(1.0, &self.j_phi_dot, &self.j_a, 0.0);
-        self.j_c_dot.gemm(1.0, &self.j_phi, &self.j_a_dot, 1.0);
+        gemm(&mut self.j_c_dot, 1.0, &self.j_phi_dot, &self.j_a, 0.0);
+        gemm(&mut self.j_c_dot, 1.0, &self.j_phi, &self.j_a_dot, 1.0);
 
         // joint-space M, C (Christoffel), G
         mass_matrix_after_fk(model, data, &mut self.m_joint);
@@ -228,8 +228,8 @@ impl ConstraintSpace {
         );
 
         // M_c = J_c⁻ᵀ M J_c⁻¹ (symmetrised against rounding)
-        self.tmp_a.gemm(1.0, &self.m_joint, &self.j_c_inv, 0.0);
-        self.m_c.gemm_tr(1.0, &self.j_c_inv, &self.tmp_a, 0.0);
+        gemm(&mut self.tmp_a, 1.0, &self.m_joint, &self.j_c_inv, 0.0);
+        gemm_tn(&mut self.m_c, &self.j_c_inv, &self.tmp_a);
         for i in 0..n {
             for k in (i + 1)..n {
                 let s = 0.5 * (self.m_c[(i, k)] + self.m_c[(k, i)]);
@@ -238,11 +238,11 @@ impl ConstraintSpace {
             }
         }
         // C_c = J_c⁻ᵀ (C − M J_c⁻¹ J̇_c) J_c⁻¹
-        self.tmp_a.gemm(1.0, &self.j_c_inv, &self.j_c_dot, 0.0);
+        gemm(&mut self.tmp_a, 1.0, &self.j_c_inv, &self.j_c_dot, 0.0);
         self.tmp_b.copy_from(&self.c_joint);
-        self.tmp_b.gemm(-1.0, &self.m_joint, &self.tmp_a, 1.0);
-        self.tmp_a.gemm(1.0, &self.tmp_b, &self.j_c_inv, 0.0);
-        self.c_c.gemm_tr(1.0, &self.j_c_inv, &self.tmp_a, 0.0);
+        gemm(&mut self.tmp_b, -1.0, &self.m_joint, &self.tmp_a, 1.0);
+        gemm(&mut self.tmp_a, 1.0, &self.tmp_b, &self.j_c_inv, 0.0);
+        gemm_tn(&mut self.c_c, &self.j_c_inv, &self.tmp_a);
         // G_c = J_c⁻ᵀ G
         self.g_c.copy_from_slice(&self.g_joint);
         lu_solve_transpose(&self.lu, &self.piv, &mut self.g_c);
@@ -414,7 +414,7 @@ impl ConstraintSpace {
     }
 
     fn factorise(&mut self) -> Result<()> {
-        self.j_c.gemm(1.0, &self.j_phi, &self.j_a, 0.0);
+        gemm(&mut self.j_c, 1.0, &self.j_phi, &self.j_a, 0.0);
         self.lu.copy_from(&self.j_c);
         if let Err(k) = lu_in_place(&mut self.lu, &mut self.piv) {
             self.cond = f64::INFINITY;

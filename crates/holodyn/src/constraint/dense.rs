@@ -1,6 +1,9 @@
-//! A small dense LU factorisation with partial pivoting, P A = L U, in place
-//! and allocation-free (L unit lower, U upper, both stored in A; `piv[k]` is
-//! the row swapped with row k at step k).
+//! Small dense kernels for the n ≤ 6 matrices of the constraint layer, all
+//! allocation-free: an LU factorisation with partial pivoting, P A = L U, in
+//! place (L unit lower, U upper, both stored in A; `piv[k]` is the row swapped
+//! with row k at step k), its solves, and matrix products. (nalgebra's `gemm`
+//! on dynamic matrices goes through `matrixmultiply`, which allocates packing
+//! buffers on every call.)
 
 use nalgebra::DMatrix;
 
@@ -107,4 +110,38 @@ pub(crate) fn norm1(a: &DMatrix<f64>) -> f64 {
         }
     }
     best
+}
+
+/// C ← α A B + β C.
+pub(crate) fn gemm(
+    c: &mut DMatrix<f64>,
+    alpha: f64,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    beta: f64,
+) {
+    debug_assert!(a.ncols() == b.nrows() && c.nrows() == a.nrows() && c.ncols() == b.ncols());
+    for j in 0..b.ncols() {
+        for i in 0..a.nrows() {
+            let mut s = 0.0;
+            for k in 0..a.ncols() {
+                s += a[(i, k)] * b[(k, j)];
+            }
+            c[(i, j)] = alpha * s + if beta == 0.0 { 0.0 } else { beta * c[(i, j)] };
+        }
+    }
+}
+
+/// C ← Aᵀ B.
+pub(crate) fn gemm_tn(c: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
+    debug_assert!(a.nrows() == b.nrows() && c.nrows() == a.ncols() && c.ncols() == b.ncols());
+    for j in 0..b.ncols() {
+        for i in 0..a.ncols() {
+            let mut s = 0.0;
+            for k in 0..a.nrows() {
+                s += a[(k, i)] * b[(k, j)];
+            }
+            c[(i, j)] = s;
+        }
+    }
 }
