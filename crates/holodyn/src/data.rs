@@ -24,6 +24,8 @@ pub struct Data {
     pub(crate) f: Vec<Force>,
     pub(crate) iv: Vec<Force>,
     pub(crate) ic: Vec<Inertia>,
+    /// Body regressors A_i (6×10, rows `(ang, lin)`) of the regressor pass.
+    pub(crate) reg_a: Vec<crate::regressor::BodyRegressor>,
     /// World angular velocity, origin velocity and axis of each body (J̇ pass).
     pub(crate) omega: Vec<Vec3>,
     pub(crate) pdot: Vec<Vec3>,
@@ -52,6 +54,7 @@ impl Data {
             f: vec![Force::ZERO; n],
             iv: vec![Force::ZERO; n],
             ic: vec![Inertia::ZERO; n],
+            reg_a: vec![[[0.0; crate::model::PARAMS_PER_BODY]; 6]; n],
             omega: vec![Vec3::zeros(); n],
             pdot: vec![Vec3::zeros(); n],
             z: vec![Vec3::zeros(); n],

@@ -9,7 +9,9 @@
 //!
 //! Modules, in the order data flows:
 //! [`spatial`] → [`model`] (+ [`urdf`], [`robots`]) → [`data`] (workspace) →
-//! [`kinematics`] → [`dynamics`].
+//! [`kinematics`] → [`dynamics`] → [`regressor`] (Y) → [`base_parameters`]
+//! (identifiable combinations) → [`identification`] (least squares, excitation).
+//! [`prng`] is a tiny seeded generator for reproducible sampling.
 //!
 //! Every algorithm comes as a free function `algo(&model, &mut data, inputs…, out)`
 //! writing into caller buffers without touching the heap, and as a convenience
@@ -20,6 +22,7 @@ pub mod dynamics;
 pub mod error;
 pub mod kinematics;
 pub mod model;
+pub mod prng;
 pub mod regressor;
 pub mod robots;
 pub mod spatial;

@@ -1,17 +1,306 @@
 //! The Slotine–Li regressor Y(q, q̇, q̇_r, q̈_r) with
-//! Y Θ = M q̈_r + C(q, q̇) q̇_r + G ([P3]).
+//! Y Θ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) (the paper's [P3], with x = q̇_r and
+//! z = q̈_r), computed recursively in O(n²) without touching the heap.
 //!
-//! STUB: a slow but correct placeholder (one reference pass per parameter,
-//! allocating). The real recursive O(n²) version replaces it with the same
-//! signatures.
+//! ## The recursion
+//!
+//! The reference pass of [`crate::dynamics`] gives, per body i in body
+//! coordinates (internal `(ang, lin)` order),
+//!   a_i = X_i a_{i−1} + S_i q̈_r,i + ½(v_i × S_i q̇_r,i + w_i × S_i q̇_i),
+//!   f_i = I_i a_i + ½(v_i ×* I_i w_i + w_i ×* I_i v_i),
+//! with v from q̇, w from q̇_r and gravity as a base acceleration. f_i is
+//! linear in θ_i = (m, h, Ī): f_i = A_i(a_i, v_i, w_i) θ_i with, writing
+//! ℓ = a_lin + ½(v_ang × w_lin + w_ang × v_lin) and α = a_ang,
+//!
+//! ```text
+//!            m     h = m·c                                   Ī (6 entries)
+//! ang rows [ 0    −[ℓ×]                        E(α) + ½([v_ang×] E(w_ang) + [w_ang×] E(v_ang)) ]
+//! lin rows [ ℓ    [α×] + ½(w vᵀ + v wᵀ) − (v·w) 1   (angular parts)      0                     ]
+//! ```
+//!
+//! where E(x) is the 3×6 matrix with Ī x = E(x) [Ixx, Ixy, Iyy, Ixz, Iyz, Izz]ᵀ
+//! (see [`body_regressor`]). The torque τ_k = S_kᵀ Σ_{i ≥ k} (X_{k→i})ᵀ f_i, so
+//! Y[k, block i] = (S_k expressed in frame i)ᵀ A_i for k ≤ i and 0 for k > i.
+//! S_k is carried outwards with one motion transform per pair (k, i).
+//!
+//! ## Parameter order
+//!
+//! Columns 0..10n: body by body, `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`
+//! about the body-frame origin in body coordinates ([`Model::parameters`]).
+//! With [`RegressorOptions`], extra per-joint columns follow, in blocks of n:
+//! first viscous friction F_v (column value q̇_k), then Coulomb friction F_c
+//! (sign q̇_k, with sign 0 = 0), then armature (rotor) inertia I_a (q̈_r,k);
+//! only the enabled blocks are present, in that order.
 
 use nalgebra::DMatrix;
 
 use crate::data::Data;
-use crate::error::{check_matrix, check_vector, Result};
+use crate::error::{check_matrix, check_vector, Error, Result};
 use crate::model::{Model, PARAMS_PER_BODY};
+use crate::spatial::{skew, Mat3, Motion, Vec3};
 
-/// Writes Y (n × 10n) with Y Θ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) into `out`.
+/// The 6×10 body regressor A_i in internal `(ang, lin)` row order; columns
+/// follow the 10-parameter order.
+pub type BodyRegressor = [[f64; PARAMS_PER_BODY]; 6];
+
+/// Optional per-joint columns appended after the 10n inertial columns
+/// (module docs give the order). All off by default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RegressorOptions {
+    /// Viscous friction: τ_k += F_v,k q̇_k.
+    pub viscous: bool,
+    /// Coulomb friction: τ_k += F_c,k sign(q̇_k).
+    pub coulomb: bool,
+    /// Armature (reflected rotor) inertia: τ_k += I_a,k q̈_r,k.
+    pub armature: bool,
+}
+
+impl RegressorOptions {
+    /// All extra columns enabled.
+    pub const ALL: RegressorOptions = RegressorOptions {
+        viscous: true,
+        coulomb: true,
+        armature: true,
+    };
+
+    /// Number of enabled extra blocks (each has n columns).
+    pub fn blocks(&self) -> usize {
+        self.viscous as usize + self.coulomb as usize + self.armature as usize
+    }
+
+    /// Total number of regressor columns for n joints: 10n + blocks·n.
+    pub fn columns(&self, n: usize) -> usize {
+        (PARAMS_PER_BODY + self.blocks()) * n
+    }
+}
+
+const PARAM_NAMES: [&str; PARAMS_PER_BODY] = [
+    "m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz",
+];
+
+/// Names of the regressor columns, e.g. `"link2.mcx"`, `"joint1.Fv"`,
+/// `"joint1.Fc"`, `"joint1.Ia"`, in column order.
+pub fn parameter_names(model: &Model, options: &RegressorOptions) -> Vec<String> {
+    let mut names = Vec::with_capacity(options.columns(model.n()));
+    for b in &model.bodies {
+        for p in PARAM_NAMES {
+            names.push(format!("{}.{}", b.name, p));
+        }
+    }
+    for (on, tag) in [
+        (options.viscous, "Fv"),
+        (options.coulomb, "Fc"),
+        (options.armature, "Ia"),
+    ] {
+        if on {
+            for b in &model.bodies {
+                names.push(format!("{}.{}", b.joint_name, tag));
+            }
+        }
+    }
+    names
+}
+
+/// The full parameter vector for `options`: Θ from the model followed by the
+/// given friction/armature values (each slice length n, used only when the
+/// block is enabled).
+pub fn parameters_with_extras(
+    model: &Model,
+    options: &RegressorOptions,
+    viscous: &[f64],
+    coulomb: &[f64],
+    armature: &[f64],
+) -> Result<Vec<f64>> {
+    let mut p = model.parameters();
+    for (on, name, x) in [
+        (options.viscous, "viscous", viscous),
+        (options.coulomb, "coulomb", coulomb),
+        (options.armature, "armature", armature),
+    ] {
+        if on {
+            check_vector(name, x, model.n())?;
+            p.extend_from_slice(x);
+        }
+    }
+    Ok(p)
+}
+
+/// Where a kernel writes Y: abstracts column-major `DMatrix` and row-major slices.
+pub(crate) trait Sink {
+    fn set(&mut self, r: usize, c: usize, v: f64);
+}
+
+impl Sink for DMatrix<f64> {
+    #[inline(always)]
+    fn set(&mut self, r: usize, c: usize, v: f64) {
+        self[(r, c)] = v;
+    }
+}
+
+/// A row-major block of rows `row0..row0+n` in a matrix with `ncols` columns.
+pub(crate) struct RowMajor<'a> {
+    pub buf: &'a mut [f64],
+    pub ncols: usize,
+    pub row0: usize,
+}
+
+impl Sink for RowMajor<'_> {
+    #[inline(always)]
+    fn set(&mut self, r: usize, c: usize, v: f64) {
+        self.buf[(self.row0 + r) * self.ncols + c] = v;
+    }
+}
+
+/// Ī x for the symmetric basis matrix of parameter p (0 = Ixx, 1 = Ixy, 2 = Iyy,
+/// 3 = Ixz, 4 = Iyz, 5 = Izz): column p of E(x).
+#[inline(always)]
+fn basis_mul(p: usize, x: &Vec3) -> Vec3 {
+    match p {
+        0 => Vec3::new(x.x, 0.0, 0.0),
+        1 => Vec3::new(x.y, x.x, 0.0),
+        2 => Vec3::new(0.0, x.y, 0.0),
+        3 => Vec3::new(x.z, 0.0, x.x),
+        4 => Vec3::new(0.0, x.z, x.y),
+        _ => Vec3::new(0.0, 0.0, x.z),
+    }
+}
+
+/// The body regressor A(a, v, w) with f = A θ for the polarised body force
+/// f = I a + ½(v ×* I w + w ×* I v) (module docs), rows `(ang, lin)`.
+/// With w = v it is the inverse-dynamics body regressor of I a + v ×* I v.
+#[inline]
+pub fn body_regressor(a: &Motion, v: &Motion, w: &Motion) -> BodyRegressor {
+    let mut out = [[0.0; PARAMS_PER_BODY]; 6];
+    let alpha = a.ang;
+    let ell = a.lin + (v.ang.cross(&w.lin) + w.ang.cross(&v.lin)) * 0.5;
+    // mass column: lin rows only
+    for r in 0..3 {
+        out[3 + r][0] = ell[r];
+    }
+    // first moments h: ang rows −[ℓ×], lin rows [α×] + ½(w vᵀ + v wᵀ) − (v·w)1
+    let neg_ell = -skew(&ell);
+    let hl: Mat3 = skew(&alpha) + (w.ang * v.ang.transpose() + v.ang * w.ang.transpose()) * 0.5
+        - Mat3::identity() * v.ang.dot(&w.ang);
+    for r in 0..3 {
+        for c in 0..3 {
+            out[r][1 + c] = neg_ell[(r, c)];
+            out[3 + r][1 + c] = hl[(r, c)];
+        }
+    }
+    // rotational inertia about the origin: ang rows only
+    for p in 0..6 {
+        let col = basis_mul(p, &alpha)
+            + (v.ang.cross(&basis_mul(p, &w.ang)) + w.ang.cross(&basis_mul(p, &v.ang))) * 0.5;
+        for r in 0..3 {
+            out[r][4 + p] = col[r];
+        }
+    }
+    out
+}
+
+/// The recursive kernel after FK: writes the n × options.columns(n) regressor into `out`.
+pub(crate) fn regressor_kernel<S: Sink>(
+    model: &Model,
+    data: &mut Data,
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    options: &RegressorOptions,
+    out: &mut S,
+) {
+    let n = model.n();
+    // forward pass: v (from q̇), w (from q̇_r), a (reference acceleration with gravity)
+    let mut v_par = Motion::ZERO;
+    let mut w_par = Motion::ZERO;
+    let mut a_par = Motion::new(Vec3::zeros(), -model.gravity);
+    for i in 0..n {
+        let b = &model.bodies[i];
+        let x = &data.x_local[i];
+        let s = b.motion_subspace();
+        let vj = s.scale(qd[i]);
+        let wj = s.scale(qd_r[i]);
+        let v = x.motion_to_child(&v_par) + vj;
+        let w = x.motion_to_child(&w_par) + wj;
+        let cross = v.cross_motion(&wj) + w.cross_motion(&vj);
+        let a = x.motion_to_child(&a_par) + s.scale(qdd_r[i]) + cross.scale(0.5);
+        data.reg_a[i] = body_regressor(&a, &v, &w);
+        data.v[i] = v;
+        data.w[i] = w;
+        data.a[i] = a;
+        v_par = v;
+        w_par = w;
+        a_par = a;
+    }
+    // rows: Y[k, block i] = (S_k in frame i)ᵀ A_i for i ≥ k, zero before
+    for k in 0..n {
+        for c in 0..PARAMS_PER_BODY * k {
+            out.set(k, c, 0.0);
+        }
+        let mut s = model.bodies[k].motion_subspace();
+        for i in k..n {
+            if i > k {
+                s = data.x_local[i].motion_to_child(&s);
+            }
+            let sv = [s.ang.x, s.ang.y, s.ang.z, s.lin.x, s.lin.y, s.lin.z];
+            let ai = &data.reg_a[i];
+            for c in 0..PARAMS_PER_BODY {
+                let mut acc = 0.0;
+                for r in 0..6 {
+                    acc += sv[r] * ai[r][c];
+                }
+                out.set(k, PARAMS_PER_BODY * i + c, acc);
+            }
+        }
+    }
+    // friction / armature blocks: diagonal n×n each
+    let mut col0 = PARAMS_PER_BODY * n;
+    let blocks: [(bool, u8); 3] = [
+        (options.viscous, 0),
+        (options.coulomb, 1),
+        (options.armature, 2),
+    ];
+    for (on, kind) in blocks {
+        if !on {
+            continue;
+        }
+        for k in 0..n {
+            for j in 0..n {
+                let val = if j != k {
+                    0.0
+                } else {
+                    match kind {
+                        0 => qd[k],
+                        1 => {
+                            if qd[k] > 0.0 {
+                                1.0
+                            } else if qd[k] < 0.0 {
+                                -1.0
+                            } else {
+                                0.0
+                            }
+                        }
+                        _ => qdd_r[k],
+                    }
+                };
+                out.set(k, col0 + j, val);
+            }
+        }
+        col0 += n;
+    }
+}
+
+fn check_inputs(model: &Model, data: &Data, args: &[(&str, &[f64])]) -> Result<()> {
+    data.check(model)?;
+    for (name, x) in args {
+        check_vector(name, x, model.n())?;
+    }
+    Ok(())
+}
+
+/// Writes the Slotine–Li regressor Y (n × 10n, [P3]) with
+/// Y(q, q̇, q̇_r, q̈_r) Θ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) into `out`, where C
+/// is the Christoffel-consistent Coriolis matrix ([P2]) and Θ =
+/// [`Model::parameters`]. O(n²), allocation-free.
 pub fn regressor(
     model: &Model,
     data: &mut Data,
@@ -22,10 +311,18 @@ pub fn regressor(
     out: &mut DMatrix<f64>,
 ) -> Result<()> {
     let n = model.n();
-    for (name, x) in [("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)] {
-        check_vector(name, x, n)?;
-    }
-    check_matrix("regressor output", out.nrows(), out.ncols(), n, PARAMS_PER_BODY * n)?;
+    check_inputs(
+        model,
+        data,
+        &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)],
+    )?;
+    check_matrix(
+        "regressor output",
+        out.nrows(),
+        out.ncols(),
+        n,
+        PARAMS_PER_BODY * n,
+    )?;
     crate::kinematics::fk_unchecked(model, data, q);
     regressor_after_fk(model, data, qd, qd_r, qdd_r, out);
     Ok(())
@@ -40,16 +337,233 @@ pub(crate) fn regressor_after_fk(
     qdd_r: &[f64],
     out: &mut DMatrix<f64>,
 ) {
+    regressor_kernel(
+        model,
+        data,
+        qd,
+        qd_r,
+        qdd_r,
+        &RegressorOptions::default(),
+        out,
+    );
+}
+
+/// [`regressor`] with the optional friction/armature columns of `options`
+/// appended (out is n × `options.columns(n)`; module docs give the order).
+#[allow(clippy::too_many_arguments)]
+pub fn regressor_with_options(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    options: &RegressorOptions,
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
     let n = model.n();
-    let mut theta = vec![0.0; PARAMS_PER_BODY * n];
-    let mut tau = vec![0.0; n];
-    for j in 0..PARAMS_PER_BODY * n {
-        theta.iter_mut().for_each(|t| *t = 0.0);
-        theta[j] = 1.0;
-        let m = model.with_parameters(&theta).expect("unit parameters are finite");
-        crate::dynamics::rnea_reference_after_fk(&m, data, qd, qd_r, qdd_r, true, &mut tau);
-        for i in 0..n {
-            out[(i, j)] = tau[i];
+    check_inputs(
+        model,
+        data,
+        &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)],
+    )?;
+    check_matrix(
+        "regressor output",
+        out.nrows(),
+        out.ncols(),
+        n,
+        options.columns(n),
+    )?;
+    crate::kinematics::fk_unchecked(model, data, q);
+    regressor_kernel(model, data, qd, qd_r, qdd_r, options, out);
+    Ok(())
+}
+
+/// The inverse-dynamics regressor: Y(q, q̇, q̈) Θ = M q̈ + C q̇ + G = RNEA(q, q̇, q̈),
+/// i.e. [`regressor`] with q̇_r = q̇, q̈_r = q̈. Same layout as Pinocchio's
+/// `computeJointTorqueRegressor`.
+pub fn joint_torque_regressor(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
+    regressor(model, data, q, qd, qd, qdd, out)
+}
+
+/// [`joint_torque_regressor`] with the extra columns of `options`.
+pub fn joint_torque_regressor_with_options(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    options: &RegressorOptions,
+    out: &mut DMatrix<f64>,
+) -> Result<()> {
+    regressor_with_options(model, data, q, qd, qd, qdd, options, out)
+}
+
+fn batch_len(n: usize, args: &[(&str, &[f64])]) -> Result<usize> {
+    let len = args[0].1.len();
+    if n == 0 || len % n != 0 {
+        return Err(Error::Shape {
+            name: args[0].0.into(),
+            expected: format!("(N*{n},) row-major N x {n}"),
+            got: format!("({len},)"),
+        });
+    }
+    for (name, x) in args {
+        if x.len() != len {
+            return Err(Error::Shape {
+                name: (*name).into(),
+                expected: format!("({len},)"),
+                got: format!("({},)", x.len()),
+            });
+        }
+        crate::error::check_finite(name, x)?;
+    }
+    Ok(len / n)
+}
+
+/// Batch form of [`regressor_with_options`] over N states. Inputs are
+/// row-major N × n (state s occupies `[s·n, (s+1)·n)`); `out` is row-major
+/// (N·n) × `options.columns(n)`: rows `s·n .. s·n + n` hold Y of state s.
+/// Allocation-free.
+#[allow(clippy::too_many_arguments)]
+pub fn regressor_batch_with_options(
+    model: &Model,
+    data: &mut Data,
+    qs: &[f64],
+    qds: &[f64],
+    qd_rs: &[f64],
+    qdd_rs: &[f64],
+    options: &RegressorOptions,
+    out: &mut [f64],
+) -> Result<()> {
+    data.check(model)?;
+    let n = model.n();
+    let big_n = batch_len(
+        n,
+        &[
+            ("qs", qs),
+            ("qds", qds),
+            ("qd_rs", qd_rs),
+            ("qdd_rs", qdd_rs),
+        ],
+    )?;
+    let ncols = options.columns(n);
+    if out.len() != big_n * n * ncols {
+        return Err(Error::Shape {
+            name: "regressor_batch output".into(),
+            expected: format!("({} * {ncols},) row-major", big_n * n),
+            got: format!("({},)", out.len()),
+        });
+    }
+    for s in 0..big_n {
+        let r = s * n..(s + 1) * n;
+        crate::kinematics::fk_unchecked(model, data, &qs[r.clone()]);
+        let mut sink = RowMajor {
+            buf: out,
+            ncols,
+            row0: s * n,
+        };
+        regressor_kernel(
+            model,
+            data,
+            &qds[r.clone()],
+            &qd_rs[r.clone()],
+            &qdd_rs[r],
+            options,
+            &mut sink,
+        );
+    }
+    Ok(())
+}
+
+/// Batch form of [`regressor`]: row-major N × n inputs, row-major (N·n) × 10n output.
+pub fn regressor_batch(
+    model: &Model,
+    data: &mut Data,
+    qs: &[f64],
+    qds: &[f64],
+    qd_rs: &[f64],
+    qdd_rs: &[f64],
+    out: &mut [f64],
+) -> Result<()> {
+    regressor_batch_with_options(
+        model,
+        data,
+        qs,
+        qds,
+        qd_rs,
+        qdd_rs,
+        &RegressorOptions::default(),
+        out,
+    )
+}
+
+/// Batch form of [`joint_torque_regressor_with_options`] (layout as in
+/// [`regressor_batch_with_options`]).
+pub fn joint_torque_regressor_batch_with_options(
+    model: &Model,
+    data: &mut Data,
+    qs: &[f64],
+    qds: &[f64],
+    qdds: &[f64],
+    options: &RegressorOptions,
+    out: &mut [f64],
+) -> Result<()> {
+    regressor_batch_with_options(model, data, qs, qds, qds, qdds, options, out)
+}
+
+/// Batch form of [`joint_torque_regressor`]: row-major N × n inputs, row-major (N·n) × 10n output.
+pub fn joint_torque_regressor_batch(
+    model: &Model,
+    data: &mut Data,
+    qs: &[f64],
+    qds: &[f64],
+    qdds: &[f64],
+    out: &mut [f64],
+) -> Result<()> {
+    regressor_batch_with_options(
+        model,
+        data,
+        qs,
+        qds,
+        qds,
+        qdds,
+        &RegressorOptions::default(),
+        out,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spatial::Inertia;
+
+    #[test]
+    fn body_regressor_matches_polarised_force() {
+        let inertia = Inertia::from_com(
+            2.3,
+            Vec3::new(0.1, -0.2, 0.3),
+            Mat3::new(0.3, 0.01, -0.02, 0.01, 0.2, 0.03, -0.02, 0.03, 0.25),
+        );
+        let a = Motion::new(Vec3::new(0.3, -1.1, 0.7), Vec3::new(-0.4, 2.0, 9.81));
+        let v = Motion::new(Vec3::new(1.2, 0.3, -0.8), Vec3::new(0.5, -0.6, 0.1));
+        let w = Motion::new(Vec3::new(-0.2, 0.9, 0.4), Vec3::new(0.7, 0.2, -1.3));
+        let iv = inertia.mul_motion(&v);
+        let iw = inertia.mul_motion(&w);
+        let f = inertia.mul_motion(&a) + (v.cross_force(&iw) + w.cross_force(&iv)).scale(0.5);
+        let fv = [f.ang.x, f.ang.y, f.ang.z, f.lin.x, f.lin.y, f.lin.z];
+        let th = inertia.to_parameters();
+        let ar = body_regressor(&a, &v, &w);
+        for r in 0..6 {
+            let y: f64 = (0..10).map(|c| ar[r][c] * th[c]).sum();
+            assert!((y - fv[r]).abs() < 1e-13, "row {r}: {y} vs {}", fv[r]);
         }
     }
 }
