@@ -17,9 +17,11 @@
 //! writing into caller buffers without touching the heap, and as a convenience
 //! method on [`Model`] that allocates its result.
 
+pub mod base_parameters;
 pub mod data;
 pub mod dynamics;
 pub mod error;
+pub mod identification;
 pub mod kinematics;
 pub mod model;
 pub mod prng;
