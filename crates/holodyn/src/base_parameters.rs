@@ -2,7 +2,7 @@
 //! combinations β = K Θ that the torques determine, found numerically from
 //! regressors stacked at random states (DESIGN.md, "Base parameters").
 //!
-//! Method: stack Y(q, q̇, q̇_r, q̈_r) ([P3]) at N seeded random states into
+//! Method: stack Y(q, q̇, q̇_r, q̈_r) (\[P3\]) at N seeded random states into
 //! W (N·n × p), factor W P = Q R by Householder QR with column pivoting, and
 //! take the rank r as the number of pivots with |R_kk| > tol·|R_00|, where
 //! by default tol = 1e-8 · max(N·n, p) ([`default_tolerance`]). The first r

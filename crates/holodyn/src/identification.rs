@@ -1,5 +1,5 @@
 //! Parameter identification from a measured log (q, q̇, q̈, τ), by linear
-//! least squares on the inverse-dynamics regressor Y(q, q̇, q̈) Θ = τ ([P3]
+//! least squares on the inverse-dynamics regressor Y(q, q̇, q̈) Θ = τ (\[P3\]
 //! with q̇_r = q̇, q̈_r = q̈), and exciting trajectories to record such a log.
 //!
 //! * [`identify_base`]: β of [`BaseParameters`] from Y_b β = τ, with optional

@@ -1,5 +1,5 @@
 //! The Slotine–Li regressor Y(q, q̇, q̇_r, q̈_r) with
-//! Y Θ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) (the paper's [P3], with x = q̇_r and
+//! Y Θ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) (the paper's \[P3\], with x = q̇_r and
 //! z = q̈_r), computed recursively in O(n²) without touching the heap.
 //!
 //! ## The recursion
@@ -297,9 +297,9 @@ fn check_inputs(model: &Model, data: &Data, args: &[(&str, &[f64])]) -> Result<(
     Ok(())
 }
 
-/// Writes the Slotine–Li regressor Y (n × 10n, [P3]) with
+/// Writes the Slotine–Li regressor Y (n × 10n, \[P3\]) with
 /// Y(q, q̇, q̇_r, q̈_r) Θ = M(q) q̈_r + C(q, q̇) q̇_r + G(q) into `out`, where C
-/// is the Christoffel-consistent Coriolis matrix ([P2]) and Θ =
+/// is the Christoffel-consistent Coriolis matrix (\[P2\]) and Θ =
 /// [`Model::parameters`]. O(n²), allocation-free.
 pub fn regressor(
     model: &Model,
