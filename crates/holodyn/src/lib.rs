@@ -9,18 +9,24 @@
 //!
 //! Modules, in the order data flows:
 //! [`spatial`] → [`model`] (+ [`urdf`], [`robots`]) → [`data`] (workspace) →
-//! [`kinematics`] → [`dynamics`] → [`regressor`] → [`constraint`].
+//! [`kinematics`] → [`dynamics`] → [`regressor`] (Y) → [`base_parameters`]
+//! (identifiable combinations) → [`identification`] (least squares, excitation)
+//! → [`constraint`] (surfaces, constraint-space model (24)–(25), IK).
+//! [`prng`] is a tiny seeded generator for reproducible sampling.
 //!
 //! Every algorithm comes as a free function `algo(&model, &mut data, inputs…, out)`
 //! writing into caller buffers without touching the heap, and as a convenience
 //! method on [`Model`] that allocates its result.
 
+pub mod base_parameters;
 pub mod constraint;
 pub mod data;
 pub mod dynamics;
 pub mod error;
+pub mod identification;
 pub mod kinematics;
 pub mod model;
+pub mod prng;
 pub mod regressor;
 pub mod robots;
 pub mod spatial;

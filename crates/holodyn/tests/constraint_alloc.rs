@@ -3,10 +3,8 @@
 //! holds one test per counted path so no other test thread allocates while a
 //! window is open (tests in one binary run in parallel).
 //!
-//! The constraint-space regressor Ȳ_c (`update_regressor`) is counted in a
-//! separate, ignored test: it calls the joint-space regressor, which is still
-//! an allocating stub. Un-ignore it once the fast allocation-free regressor
-//! lands.
+//! The constraint-space regressor Ȳ_c (`update_regressor`) is counted in its
+//! own test.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -102,8 +100,9 @@ fn setups() -> Vec<(Model, Arc<dyn Surface>, Vec<f64>)> {
 
 #[test]
 fn update_and_maps_do_not_allocate() {
+    // hold the window for the whole test: the other test's setup must not allocate while we count
+    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
     let cases = setups();
-    let _guard = WINDOW.lock().unwrap();
     for (model, surface, q) in &cases {
         let n = model.n();
         let mut cs = ConstraintSpace::new(model, surface.clone()).unwrap();
@@ -134,10 +133,10 @@ fn update_and_maps_do_not_allocate() {
 }
 
 #[test]
-#[ignore = "the joint-space regressor is still an allocating stub; enable when the fast one lands"]
 fn regressor_does_not_allocate() {
+    // hold the window for the whole test: the other test's setup must not allocate while we count
+    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
     let cases = setups();
-    let _guard = WINDOW.lock().unwrap();
     for (model, surface, q) in &cases {
         let n = model.n();
         let mut cs = ConstraintSpace::new(model, surface.clone()).unwrap();
