@@ -94,3 +94,29 @@ def test_batch_forms_equal_single_calls(pair):
         assert np.array_equal(T[k], arm.rnea(Q[k], QD[k], QDD[k]))
     A = arm.forward_dynamics_batch(Q, QD, T)
     assert rel(A, QDD) < 1e-8
+
+
+def test_fixed_joints_between_moving_bodies():
+    """A URDF with fixed joints (non-trivial xyz and rpy) between moving bodies,
+    a prismatic joint and a skew revolute axis: where libraries that merge
+    bodies wrongly are silently off."""
+    from pathlib import Path
+
+    import holodyn as hd
+
+    path = str(Path(__file__).parent / "data/fixed_between.urdf")
+    arm = hd.Model.from_urdf(path, "tool")
+    pm = pin.buildModelFromUrdf(path)
+    pd = pm.createData()
+    fid = pm.getFrameId("tool")
+    assert arm.n == pm.nv == 4
+    theta_pin = np.concatenate([pm.inertias[i].toDynamicParameters() for i in range(1, pm.njoints)])
+    assert rel(arm.parameters(), theta_pin) < 1e-12
+    Q, QD, QDD = random_states(arm.n, seed=7)
+    for q, qd, qdd in zip(Q, QD, QDD):
+        assert rel(arm.rnea(q, qd, qdd), pin.rnea(pm, pd, q, qd, qdd)) < TOL
+        assert rel(arm.mass_matrix(q), pin.crba(pm, pd, q)) < TOL
+        assert rel(arm.coriolis_matrix(q, qd), pin.computeCoriolisMatrix(pm, pd, q, qd)) < TOL
+        pin.framesForwardKinematics(pm, pd, q)
+        assert rel(arm.ee_pose(q), pd.oMf[fid].homogeneous) < TOL
+        assert rel(arm.jacobian(q), pin.computeFrameJacobian(pm, pd, q, fid, LWA)) < TOL

@@ -22,7 +22,7 @@ use nalgebra::DMatrix;
 
 use crate::data::Data;
 use crate::error::{check_matrix, check_vector, Error, Result};
-use crate::kinematics::fk_unchecked;
+use crate::kinematics::fk_local_unchecked;
 use crate::model::Model;
 use crate::spatial::{Force, Motion, Vec3};
 
@@ -148,7 +148,7 @@ pub fn rnea(
         &[("q", q), ("qd", qd), ("qdd", qdd)],
         tau.len(),
     )?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     rnea_after_fk(model, data, qd, qdd, true, tau);
     Ok(())
 }
@@ -170,7 +170,7 @@ pub fn rnea_reference(
         &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)],
         tau.len(),
     )?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     rnea_reference_after_fk(model, data, qd, qd_r, qdd_r, true, tau);
     Ok(())
 }
@@ -178,7 +178,7 @@ pub fn rnea_reference(
 /// Gravity torque G(q).
 pub fn gravity(model: &Model, data: &mut Data, q: &[f64], g: &mut [f64]) -> Result<()> {
     check_state(model, data, &[("q", q)], g.len())?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     let zeros = std::mem::take(&mut data.zeros);
     rnea_after_fk(model, data, zeros.as_slice(), zeros.as_slice(), true, g);
     data.zeros = zeros;
@@ -188,7 +188,7 @@ pub fn gravity(model: &Model, data: &mut Data, q: &[f64], g: &mut [f64]) -> Resu
 /// Bias torque C(q, q̇) q̇ + G(q) (RNEA at q̈ = 0).
 pub fn bias(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], b: &mut [f64]) -> Result<()> {
     check_state(model, data, &[("q", q), ("qd", qd)], b.len())?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     let zeros = std::mem::take(&mut data.zeros);
     rnea_after_fk(model, data, qd, zeros.as_slice(), true, b);
     data.zeros = zeros;
@@ -206,7 +206,7 @@ pub fn mass_matrix(model: &Model, data: &mut Data, q: &[f64], m: &mut DMatrix<f6
         model.n(),
         model.n(),
     )?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     mass_matrix_after_fk(model, data, m);
     Ok(())
 }
@@ -254,7 +254,7 @@ pub fn coriolis_matrix(
         model.n(),
         model.n(),
     )?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     coriolis_matrix_after_fk(model, data, qd, c);
     Ok(())
 }
@@ -371,7 +371,7 @@ pub fn forward_dynamics(
         &[("q", q), ("qd", qd), ("tau", tau)],
         qdd.len(),
     )?;
-    fk_unchecked(model, data, q);
+    fk_local_unchecked(model, data, q);
     forward_dynamics_after_fk(model, data, qd, tau, qdd)
 }
 

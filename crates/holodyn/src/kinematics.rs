@@ -23,6 +23,15 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(
     Ok(())
 }
 
+/// Only the body-to-parent transforms `data.x_local` (all the joint-space
+/// dynamics passes need).
+#[inline]
+pub(crate) fn fk_local_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    for (i, b) in model.bodies.iter().enumerate() {
+        data.x_local[i] = b.joint_transform(q[i]);
+    }
+}
+
 #[inline]
 pub(crate) fn fk_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     let mut parent = Transform::IDENTITY;

@@ -49,7 +49,7 @@ impl Body {
     pub fn joint_transform(&self, q: f64) -> Transform {
         match self.kind {
             JointKind::Revolute => Transform {
-                rot: self.placement.rot * crate::spatial::rot_axis(&self.axis, q),
+                rot: rotate_about_axis(&self.placement.rot, &self.axis, q),
                 pos: self.placement.pos,
             },
             JointKind::Prismatic => Transform {
@@ -57,6 +57,26 @@ impl Body {
                 pos: self.placement.pos + self.placement.rot * (self.axis * q),
             },
         }
+    }
+}
+
+/// `r · Rot(axis, q)`, with cheap paths for axes along ±x, ±y, ±z (the usual
+/// case in URDFs and DH models): only two columns of `r` mix.
+#[inline]
+fn rotate_about_axis(r: &crate::spatial::Mat3, axis: &Vec3, q: f64) -> crate::spatial::Mat3 {
+    let (s, c) = q.sin_cos();
+    let (c0, c1, c2) = (r.column(0), r.column(1), r.column(2));
+    if axis.x == 0.0 && axis.y == 0.0 {
+        let s = s * axis.z.signum();
+        crate::spatial::Mat3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, c2.into_owned()])
+    } else if axis.y == 0.0 && axis.z == 0.0 {
+        let s = s * axis.x.signum();
+        crate::spatial::Mat3::from_columns(&[c0.into_owned(), c1 * c + c2 * s, c2 * c - c1 * s])
+    } else if axis.x == 0.0 && axis.z == 0.0 {
+        let s = s * axis.y.signum();
+        crate::spatial::Mat3::from_columns(&[c0 * c - c2 * s, c1.into_owned(), c0 * s + c2 * c])
+    } else {
+        r * crate::spatial::rot_axis(axis, q)
     }
 }
 
@@ -311,4 +331,30 @@ impl Model {
 
 fn transform_is_finite(t: &Transform) -> bool {
     t.rot.iter().all(|v| v.is_finite()) && t.pos.iter().all(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spatial::{rot_axis, rot_zyx};
+
+    #[test]
+    fn axis_aligned_fast_paths_equal_rodrigues() {
+        let r = rot_zyx(0.3, -0.7, 1.2);
+        for axis in [
+            Vec3::x(),
+            -Vec3::x(),
+            Vec3::y(),
+            -Vec3::y(),
+            Vec3::z(),
+            -Vec3::z(),
+            Vec3::new(0.6, 0.0, 0.8),
+        ] {
+            for q in [-2.5, -0.3, 0.0, 0.9, 3.0] {
+                let fast = rotate_about_axis(&r, &axis, q);
+                let slow = r * rot_axis(&axis, q);
+                assert!((fast - slow).abs().max() < 1e-15, "axis {axis:?} q {q}");
+            }
+        }
+    }
 }

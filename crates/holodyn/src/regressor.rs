@@ -323,7 +323,7 @@ pub fn regressor(
         n,
         PARAMS_PER_BODY * n,
     )?;
-    crate::kinematics::fk_unchecked(model, data, q);
+    crate::kinematics::fk_local_unchecked(model, data, q);
     regressor_after_fk(model, data, qd, qd_r, qdd_r, out);
     Ok(())
 }
@@ -374,7 +374,7 @@ pub fn regressor_with_options(
         n,
         options.columns(n),
     )?;
-    crate::kinematics::fk_unchecked(model, data, q);
+    crate::kinematics::fk_local_unchecked(model, data, q);
     regressor_kernel(model, data, qd, qd_r, qdd_r, options, out);
     Ok(())
 }
@@ -464,7 +464,7 @@ pub fn regressor_batch_with_options(
     }
     for s in 0..big_n {
         let r = s * n..(s + 1) * n;
-        crate::kinematics::fk_unchecked(model, data, &qs[r.clone()]);
+        crate::kinematics::fk_local_unchecked(model, data, &qs[r.clone()]);
         let mut sink = RowMajor {
             buf: out,
             ncols,

@@ -223,14 +223,24 @@ impl Transform {
     /// A rigid-body inertia given in child coordinates, in parent coordinates (Xᵀ I X).
     #[inline]
     pub fn inertia_to_parent(&self, i: &Inertia) -> Inertia {
+        // Ī' = R Ī Rᵀ − p×(Rh)× − (Rh + m p)× p×, expanded with (a×)(b×) = b aᵀ − (a·b)·1:
+        // Ī' = R Ī Rᵀ − (Rh) pᵀ − p (Rh)ᵀ − m p pᵀ + (2 p·Rh + m |p|²)·1
+        let p = &self.pos;
         let rh = self.rot * i.h;
-        let h = rh + self.pos * i.mass;
-        let px = skew(&self.pos);
-        let rot_i = self.rot * i.rot * self.rot.transpose();
+        let ri = self.rot * i.rot;
+        let mut rot = ri * self.rot.transpose();
+        let mp = p * i.mass;
+        let diag = 2.0 * p.dot(&rh) + mp.dot(p);
+        for c in 0..3 {
+            for r in 0..3 {
+                rot[(r, c)] -= rh[r] * p[c] + p[r] * rh[c] + mp[r] * p[c];
+            }
+            rot[(c, c)] += diag;
+        }
         Inertia {
             mass: i.mass,
-            h,
-            rot: rot_i - px * skew(&rh) - skew(&h) * px,
+            h: rh + mp,
+            rot,
         }
     }
 }
