@@ -2,7 +2,7 @@
 //! the mapping of `holodyn::Error` onto Python exceptions. No maths here.
 
 use nalgebra::DMatrix;
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
 
@@ -36,17 +36,23 @@ fn shape_of(obj: &Bound<'_, PyAny>) -> String {
     obj.getattr("shape").and_then(|s| s.str().map(|s| s.to_string())).unwrap_or_else(|_| "?".into())
 }
 
-/// A read-only float64 vector argument: borrowed from a contiguous float64
-/// array without a copy, otherwise converted with `numpy.asarray`.
+/// A read-only float64 vector argument: a contiguous float64 array is read in
+/// place, anything else is converted with `numpy.ascontiguousarray`.
+///
+/// The in-place read skips numpy's dynamic borrow tracking (`readonly()`,
+/// which costs about as much as a small dynamics call): it is sound because
+/// every binding holds the GIL from argument extraction to its return, runs no
+/// Python code in between, and writes only into arrays it creates itself.
 pub enum Vector<'py> {
-    Borrowed(PyReadonlyArray1<'py, f64>),
+    Borrowed(Bound<'py, PyArray1<f64>>),
     Owned(Vec<f64>),
 }
 
 impl Vector<'_> {
     pub fn as_slice(&self) -> &[f64] {
         match self {
-            Vector::Borrowed(a) => a.as_slice().expect("checked contiguous"),
+            // SAFETY: see the type's docs; contiguity was checked on construction.
+            Vector::Borrowed(a) => unsafe { a.as_slice().expect("checked contiguous") },
             Vector::Owned(v) => v,
         }
     }
@@ -62,7 +68,7 @@ fn asarray<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyAn
 pub fn vector<'py>(obj: &Bound<'py, PyAny>, name: &str, n: Option<usize>) -> PyResult<Vector<'py>> {
     let v = if let Ok(a) = obj.cast::<PyArray1<f64>>() {
         if a.is_contiguous() {
-            Vector::Borrowed(a.readonly())
+            Vector::Borrowed(a.clone())
         } else {
             Vector::Owned(a.to_vec().map_err(|e| PyValueError::new_err(e.to_string()))?)
         }
