@@ -64,7 +64,7 @@ impl Body {
 /// case in URDFs and DH models): only two columns of `r` mix.
 #[inline]
 fn rotate_about_axis(r: &crate::spatial::Mat3, axis: &Vec3, q: f64) -> crate::spatial::Mat3 {
-    let (s, c) = q.sin_cos();
+    let (s, c) = crate::spatial::sin_cos(q);
     let (c0, c1, c2) = (r.column(0), r.column(1), r.column(2));
     if axis.x == 0.0 && axis.y == 0.0 {
         let s = s * axis.z.signum();

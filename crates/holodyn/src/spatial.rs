@@ -11,6 +11,27 @@ use nalgebra::{Matrix3, Vector3};
 pub type Vec3 = Vector3<f64>;
 pub type Mat3 = Matrix3<f64>;
 
+/// `(sin x, cos x)` in one call: glibc's `sincos` where available (one
+/// argument reduction instead of two; the same correctly rounded results as
+/// `sin` and `cos` there), else `f64::sin_cos`.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn sincos(x: f64, s: *mut f64, c: *mut f64);
+        }
+        let (mut s, mut c) = (0.0, 0.0);
+        // SAFETY: glibc's sincos writes two f64 through valid, distinct pointers.
+        unsafe { sincos(x, &mut s, &mut c) };
+        (s, c)
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        x.sin_cos()
+    }
+}
+
 /// The cross-product matrix `[a×]`, so that `skew(a) * b == a.cross(&b)`.
 #[inline]
 pub fn skew(a: &Vec3) -> Mat3 {
@@ -224,23 +245,25 @@ impl Transform {
     #[inline]
     pub fn inertia_to_parent(&self, i: &Inertia) -> Inertia {
         // Ī' = R Ī Rᵀ − p×(Rh)× − (Rh + m p)× p×, expanded with (a×)(b×) = b aᵀ − (a·b)·1:
-        // Ī' = R Ī Rᵀ − (Rh) pᵀ − p (Rh)ᵀ − m p pᵀ + (2 p·Rh + m |p|²)·1
+        // Ī' = R Ī Rᵀ − (Rh) pᵀ − p (Rh)ᵀ − m p pᵀ + (2 p·Rh + m |p|²)·1,
+        // evaluated on the six distinct entries of the symmetric result.
+        let r = &self.rot;
         let p = &self.pos;
-        let rh = self.rot * i.h;
-        let ri = self.rot * i.rot;
-        let mut rot = ri * self.rot.transpose();
+        let rh = r * i.h;
+        let a = r * i.rot; // R Ī
         let mp = p * i.mass;
         let diag = 2.0 * p.dot(&rh) + mp.dot(p);
-        for c in 0..3 {
-            for r in 0..3 {
-                rot[(r, c)] -= rh[r] * p[c] + p[r] * rh[c] + mp[r] * p[c];
-            }
-            rot[(c, c)] += diag;
-        }
+        // (R Ī Rᵀ)_{jk} = row j of (R Ī) · row k of R
+        let e = |j: usize, k: usize| {
+            a[(j, 0)] * r[(k, 0)] + a[(j, 1)] * r[(k, 1)] + a[(j, 2)] * r[(k, 2)]
+                - (rh[j] * p[k] + p[j] * rh[k] + mp[j] * p[k])
+        };
+        let (xx, yy, zz) = (e(0, 0) + diag, e(1, 1) + diag, e(2, 2) + diag);
+        let (xy, xz, yz) = (e(0, 1), e(0, 2), e(1, 2));
         Inertia {
             mass: i.mass,
             h: rh + mp,
-            rot,
+            rot: Mat3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
     }
 }
@@ -267,7 +290,7 @@ pub fn rot_zyx(a: f64, b: f64, c: f64) -> Mat3 {
 /// Rotation by `angle` about the unit vector `axis` (Rodrigues' formula).
 #[inline]
 pub fn rot_axis(axis: &Vec3, angle: f64) -> Mat3 {
-    let (s, c) = angle.sin_cos();
+    let (s, c) = sin_cos(angle);
     let t = 1.0 - c;
     let (x, y, z) = (axis.x, axis.y, axis.z);
     Mat3::new(
@@ -420,6 +443,15 @@ mod tests {
         let t = x.inertia_to_parent(&i_child);
         assert!((t.h - i_parent.h).norm() < 1e-13);
         assert!((t.rot - i_parent.rot).norm() < 1e-13);
+    }
+
+    #[test]
+    fn sin_cos_equals_std() {
+        for i in -1000..1000 {
+            let x = i as f64 * 0.0137 + 1e-3;
+            let (s, c) = sin_cos(x);
+            assert_eq!((s, c), (x.sin(), x.cos()), "x = {x}");
+        }
     }
 
     #[test]
