@@ -8,17 +8,21 @@ and the adaptive hybrid position/force law of S.-S. You (1996), computed in Rust
 """
 
 from ._holodyn import (
+    BaseParameters,
     ConvergenceError,
     HolodynError,
     Model,
     SingularError,
     __version__,
+    exciting_trajectory,
 )
 from . import robots
 
 __all__ = [
     "Model",
     "robots",
+    "BaseParameters",
+    "exciting_trajectory",
     "HolodynError",
     "SingularError",
     "ConvergenceError",

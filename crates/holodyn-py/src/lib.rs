@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 
 mod convert;
 mod model;
+mod regressor;
 
 #[pymodule]
 fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -16,5 +17,7 @@ fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_function(wrap_pyfunction!(model::planar, m)?)?;
     m.add_function(wrap_pyfunction!(model::puma560, m)?)?;
+    m.add_class::<regressor::PyBaseParameters>()?;
+    m.add_function(wrap_pyfunction!(regressor::exciting_trajectory, m)?)?;
     Ok(())
 }
