@@ -9,18 +9,23 @@ and the adaptive hybrid position/force law of S.-S. You (1996), computed in Rust
 
 from ._holodyn import (
     BaseParameters,
+    ConstraintSpace,
     ConvergenceError,
     HolodynError,
     Model,
     SingularError,
+    Surface,
     __version__,
     exciting_trajectory,
 )
-from . import robots
+from . import robots, surfaces
 
 __all__ = [
     "Model",
     "robots",
+    "surfaces",
+    "Surface",
+    "ConstraintSpace",
     "BaseParameters",
     "exciting_trajectory",
     "HolodynError",

@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod constraint;
 mod convert;
 mod model;
 mod regressor;
@@ -19,5 +20,7 @@ fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(model::puma560, m)?)?;
     m.add_class::<regressor::PyBaseParameters>()?;
     m.add_function(wrap_pyfunction!(regressor::exciting_trajectory, m)?)?;
+    m.add_class::<constraint::PySurface>()?;
+    m.add_class::<constraint::PyConstraintSpace>()?;
     Ok(())
 }
