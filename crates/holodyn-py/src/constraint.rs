@@ -88,7 +88,11 @@ impl PySurface {
     /// environment (towards the robot); optional first tangent direction.
     #[staticmethod]
     #[pyo3(signature = (point, normal, tangent=None))]
-    fn plane(point: &Bound<'_, PyAny>, normal: &Bound<'_, PyAny>, tangent: Option<&Bound<'_, PyAny>>) -> PyResult<PySurface> {
+    fn plane(
+        point: &Bound<'_, PyAny>,
+        normal: &Bound<'_, PyAny>,
+        tangent: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PySurface> {
         let (p, n) = (arr::<3>(point, "point")?, arr::<3>(normal, "normal")?);
         let s = match tangent {
             Some(t) => hc::Plane::with_tangent(p, n, arr::<3>(t, "tangent")?),
@@ -99,12 +103,20 @@ impl PySurface {
     /// A sphere touched from outside.
     #[staticmethod]
     fn sphere(center: &Bound<'_, PyAny>, radius: f64) -> PyResult<PySurface> {
-        Ok(PySurface::wrap(hc::Sphere::new(arr::<3>(center, "center")?, radius).py()?))
+        Ok(PySurface::wrap(
+            hc::Sphere::new(arr::<3>(center, "center")?, radius).py()?,
+        ))
     }
     /// A cylinder (axis through `point`) touched from outside.
     #[staticmethod]
-    fn cylinder(point: &Bound<'_, PyAny>, axis: &Bound<'_, PyAny>, radius: f64) -> PyResult<PySurface> {
-        Ok(PySurface::wrap(hc::Cylinder::new(arr::<3>(point, "point")?, arr::<3>(axis, "axis")?, radius).py()?))
+    fn cylinder(
+        point: &Bound<'_, PyAny>,
+        axis: &Bound<'_, PyAny>,
+        radius: f64,
+    ) -> PyResult<PySurface> {
+        Ok(PySurface::wrap(
+            hc::Cylinder::new(arr::<3>(point, "point")?, arr::<3>(axis, "axis")?, radius).py()?,
+        ))
     }
     /// An edge (m = 2) through `point` along `direction` with outward face
     /// normals; `normal2=None` means the orthogonal face direction × normal1.
@@ -116,7 +128,11 @@ impl PySurface {
         normal1: &Bound<'_, PyAny>,
         normal2: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySurface> {
-        let (p, d, n1) = (arr::<3>(point, "point")?, arr::<3>(direction, "direction")?, arr::<3>(normal1, "normal1")?);
+        let (p, d, n1) = (
+            arr::<3>(point, "point")?,
+            arr::<3>(direction, "direction")?,
+            arr::<3>(normal1, "normal1")?,
+        );
         let s = match normal2 {
             Some(n2) => hc::Edge::new(p, d, n1, arr::<3>(n2, "normal2")?),
             None => hc::Edge::orthogonal(p, d, n1),
@@ -126,16 +142,24 @@ impl PySurface {
     /// A straight planar wall through `point` with outward `normal`.
     #[staticmethod]
     #[pyo3(signature = (point, normal, task="planar_xy"))]
-    fn line(point: &Bound<'_, PyAny>, normal: &Bound<'_, PyAny>, task: &str) -> PyResult<PySurface> {
+    fn line(
+        point: &Bound<'_, PyAny>,
+        normal: &Bound<'_, PyAny>,
+        task: &str,
+    ) -> PyResult<PySurface> {
         let t = task_from_str(task)?;
-        Ok(PySurface::wrap(hc::PlanarLine::new(arr::<2>(point, "point")?, arr::<2>(normal, "normal")?, t).py()?))
+        Ok(PySurface::wrap(
+            hc::PlanarLine::new(arr::<2>(point, "point")?, arr::<2>(normal, "normal")?, t).py()?,
+        ))
     }
     /// A planar circle touched from outside.
     #[staticmethod]
     #[pyo3(signature = (center, radius, task="planar_xy"))]
     fn circle(center: &Bound<'_, PyAny>, radius: f64, task: &str) -> PyResult<PySurface> {
         let t = task_from_str(task)?;
-        Ok(PySurface::wrap(hc::PlanarCircle::new(arr::<2>(center, "center")?, radius, t).py()?))
+        Ok(PySurface::wrap(
+            hc::PlanarCircle::new(arr::<2>(center, "center")?, radius, t).py()?,
+        ))
     }
     /// A user surface from Python callables phi(p) -> (dim,),
     /// jacobian(p) -> (dim, dim), jacobian_dot(p, p_dot) -> (dim, dim); the
@@ -151,12 +175,19 @@ impl PySurface {
         name: &str,
         angles: Vec<usize>,
     ) -> PyResult<PySurface> {
-        for (f, what) in [(&phi, "phi"), (&jacobian, "jacobian"), (&jacobian_dot, "jacobian_dot")] {
+        for (f, what) in [
+            (&phi, "phi"),
+            (&jacobian, "jacobian"),
+            (&jacobian_dot, "jacobian_dot"),
+        ] {
             if !f.is_callable() {
-                return Err(HolodynError::new_err(format!("{what}: expected a callable")));
+                return Err(HolodynError::new_err(format!(
+                    "{what}: expected a callable"
+                )));
             }
         }
-        let (phi, jac, jac_dot): (Py<PyAny>, Py<PyAny>, Py<PyAny>) = (phi.unbind(), jacobian.unbind(), jacobian_dot.unbind());
+        let (phi, jac, jac_dot): (Py<PyAny>, Py<PyAny>, Py<PyAny>) =
+            (phi.unbind(), jacobian.unbind(), jacobian_dot.unbind());
         let (n1, n2, n3) = (name.to_string(), name.to_string(), name.to_string());
         let phi_fn: hc::PhiFn = Box::new(move |p: &[f64], x: &mut [f64]| {
             Python::attach(|py| {
@@ -177,16 +208,19 @@ impl PySurface {
             })
             .map_err(|e| callback_error(&n2, "jacobian(p)", e))
         });
-        let jac_dot_fn: hc::JacDotFn = Box::new(move |p: &[f64], pd: &[f64], j: &mut DMatrix<f64>| {
-            Python::attach(|py| {
-                let n = p.len();
-                let r = jac_dot.bind(py).call1((PyArray1::from_slice(py, p), PyArray1::from_slice(py, pd)))?;
-                let a = matrix(&r, "jacobian_dot(p, p_dot)", Some(n), n)?;
-                copy_rows(a.as_slice(), n, j);
-                Ok(())
-            })
-            .map_err(|e| callback_error(&n3, "jacobian_dot(p, p_dot)", e))
-        });
+        let jac_dot_fn: hc::JacDotFn =
+            Box::new(move |p: &[f64], pd: &[f64], j: &mut DMatrix<f64>| {
+                Python::attach(|py| {
+                    let n = p.len();
+                    let r = jac_dot
+                        .bind(py)
+                        .call1((PyArray1::from_slice(py, p), PyArray1::from_slice(py, pd)))?;
+                    let a = matrix(&r, "jacobian_dot(p, p_dot)", Some(n), n)?;
+                    copy_rows(a.as_slice(), n, j);
+                    Ok(())
+                })
+                .map_err(|e| callback_error(&n3, "jacobian_dot(p, p_dot)", e))
+            });
         let s = FnSurface::new(name, dim, m, phi_fn, jac_fn, jac_dot_fn)
             .and_then(|s| s.with_angles(&angles))
             .py()?;
@@ -214,7 +248,11 @@ impl PySurface {
     }
     /// (X_c, J_phi) = (Φ(p), ∂Φ/∂p) at task coordinates p.
     #[allow(clippy::type_complexity)]
-    fn eval<'py>(&self, py: Python<'py>, p: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    fn eval<'py>(
+        &self,
+        py: Python<'py>,
+        p: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
         let n = self.inner.dim();
         let p = vector(p, "p", Some(n))?;
         let mut x = vec![0.0; n];
@@ -223,11 +261,18 @@ impl PySurface {
         Ok((array1(py, &x), array2(py, &j)))
     }
     /// J̇_phi = Σ_k (∂J_phi/∂p_k) ṗ_k.
-    fn eval_dot<'py>(&self, py: Python<'py>, p: &Bound<'py, PyAny>, p_dot: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn eval_dot<'py>(
+        &self,
+        py: Python<'py>,
+        p: &Bound<'py, PyAny>,
+        p_dot: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.inner.dim();
         let (p, pd) = (vector(p, "p", Some(n))?, vector(p_dot, "p_dot", Some(n))?);
         let mut j = DMatrix::zeros(n, n);
-        run(py, || self.inner.eval_dot(p.as_slice(), pd.as_slice(), &mut j))?;
+        run(py, || {
+            self.inner.eval_dot(p.as_slice(), pd.as_slice(), &mut j)
+        })?;
         Ok(array2(py, &j))
     }
     /// The largest relative residual of (12) J_p J_fᵀ = 0 at p; raises
@@ -237,7 +282,12 @@ impl PySurface {
         run(py, || self.inner.check_orthogonality(p.as_slice()))
     }
     fn __repr__(&self) -> String {
-        format!("<holodyn.Surface '{}' dim={} m={}>", self.inner.name(), self.inner.dim(), self.inner.m())
+        format!(
+            "<holodyn.Surface '{}' dim={} m={}>",
+            self.inner.name(),
+            self.inner.dim(),
+            self.inner.m()
+        )
     }
 }
 
@@ -264,7 +314,11 @@ macro_rules! ready {
 }
 
 fn ik_options(max_iter: usize, tol: f64, damping: f64) -> IkOptions {
-    IkOptions { max_iter, tol, damping }
+    IkOptions {
+        max_iter,
+        tol,
+        damping,
+    }
 }
 
 #[pymethods]
@@ -283,11 +337,19 @@ impl PyConstraintSpace {
     }
 
     /// Evaluates everything at (q, q̇): X_c, Ẋ_c, J_c, J̇_c, M_c, C_c, G_c, ….
-    fn update(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn update(
+        &mut self,
+        py: Python<'_>,
+        q: &Bound<'_, PyAny>,
+        qd: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
         let n = Some(self.cs.n());
         let (q, qd) = (vector(q, "q", n)?, vector(qd, "qd", n)?);
         self.ready = false;
-        run(py, || self.cs.update(&self.model, &mut self.data, q.as_slice(), qd.as_slice()))?;
+        run(py, || {
+            self.cs
+                .update(&self.model, &mut self.data, q.as_slice(), qd.as_slice())
+        })?;
         self.ready = true;
         Ok(())
     }
@@ -305,38 +367,73 @@ impl PyConstraintSpace {
         let n = Some(self.cs.n());
         let (xd_r, xdd_r) = (vector(xd_r, "xd_r", n)?, vector(xdd_r, "xdd_r", n)?);
         self.update(py, q, qd)?;
-        let y = run(py, || self.cs.regressor(&self.model, &mut self.data, xd_r.as_slice(), xdd_r.as_slice()))?;
+        let y = run(py, || {
+            self.cs.regressor(
+                &self.model,
+                &mut self.data,
+                xd_r.as_slice(),
+                xdd_r.as_slice(),
+            )
+        })?;
         Ok(array2(py, &y))
     }
 
     /// M_c Ẍ_r + C_c Ẋ_r + G_c at the last update (the model side of [P3]).
-    fn reference_force<'py>(&self, py: Python<'py>, xd_r: &Bound<'py, PyAny>, xdd_r: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn reference_force<'py>(
+        &self,
+        py: Python<'py>,
+        xd_r: &Bound<'py, PyAny>,
+        xdd_r: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "reference_force");
         let n = self.cs.n();
-        let (a, b) = (vector(xd_r, "xd_r", Some(n))?, vector(xdd_r, "xdd_r", Some(n))?);
+        let (a, b) = (
+            vector(xd_r, "xd_r", Some(n))?,
+            vector(xdd_r, "xdd_r", Some(n))?,
+        );
         let mut out = vec![0.0; n];
-        self.cs.reference_force(a.as_slice(), b.as_slice(), &mut out).py()?;
+        self.cs
+            .reference_force(a.as_slice(), b.as_slice(), &mut out)
+            .py()?;
         Ok(array1(py, &out))
     }
 
     /// F = J_c⁻ᵀ T (24) at the last update.
     #[pyo3(name = "force_from_torque")]
-    fn force_from_torque_py<'py>(&self, py: Python<'py>, tau: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn force_from_torque_py<'py>(
+        &self,
+        py: Python<'py>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "force_from_torque");
         let t = vector(tau, "tau", Some(self.cs.n()))?;
-        Ok(array1(py, &self.cs.force_from_torque_vec(t.as_slice()).py()?))
+        Ok(array1(
+            py,
+            &self.cs.force_from_torque_vec(t.as_slice()).py()?,
+        ))
     }
 
     /// T = J_cᵀ F at the last update.
     #[pyo3(name = "torque_from_force")]
-    fn torque_from_force_py<'py>(&self, py: Python<'py>, force: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn torque_from_force_py<'py>(
+        &self,
+        py: Python<'py>,
+        force: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "torque_from_force");
         let f = vector(force, "F", Some(self.cs.n()))?;
-        Ok(array1(py, &self.cs.torque_from_force_vec(f.as_slice()).py()?))
+        Ok(array1(
+            py,
+            &self.cs.torque_from_force_vec(f.as_slice()).py()?,
+        ))
     }
 
     /// q̇ = J_c⁻¹ Ẋ_c at the last update.
-    fn joint_velocity<'py>(&self, py: Python<'py>, xd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn joint_velocity<'py>(
+        &self,
+        py: Python<'py>,
+        xd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "joint_velocity");
         let n = self.cs.n();
         let x = vector(xd, "xd", Some(n))?;
@@ -362,17 +459,35 @@ impl PyConstraintSpace {
         let (t, q0) = (vector(target, "target", n)?, vector(q0, "q0", n)?);
         self.ready = false;
         let sol = run(py, || {
-            self.cs.solve_ik(&self.model, &mut self.data, t.as_slice(), q0.as_slice(), ik_options(max_iter, tol, damping))
+            self.cs.solve_ik(
+                &self.model,
+                &mut self.data,
+                t.as_slice(),
+                q0.as_slice(),
+                ik_options(max_iter, tol, damping),
+            )
         })?;
         Ok(array1(py, &sol.q))
     }
 
     /// Puts the end-effector on the surface: x_f = 0 with the x_p of q0 kept.
     #[pyo3(signature = (q0, max_iter=200, tol=1e-12, damping=1e-6))]
-    fn project<'py>(&self, py: Python<'py>, q0: &Bound<'py, PyAny>, max_iter: usize, tol: f64, damping: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn project<'py>(
+        &self,
+        py: Python<'py>,
+        q0: &Bound<'py, PyAny>,
+        max_iter: usize,
+        tol: f64,
+        damping: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q0 = vector(q0, "q0", Some(self.cs.n()))?;
         let sol = run(py, || {
-            hc::project_onto_surface(&self.model, self.cs.surface().clone(), q0.as_slice(), ik_options(max_iter, tol, damping))
+            hc::project_onto_surface(
+                &self.model,
+                self.cs.surface().clone(),
+                q0.as_slice(),
+                ik_options(max_iter, tol, damping),
+            )
         })?;
         Ok(array1(py, &sol.q))
     }

@@ -11,7 +11,9 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{array1, array2, array2_rows, matrix, to_py, vector, HolodynError, IntoPy, Matrix};
+use crate::convert::{
+    array1, array2, array2_rows, matrix, to_py, vector, HolodynError, IntoPy, Matrix,
+};
 use crate::model::PyModel;
 
 fn options(viscous: bool, coulomb: bool, armature: bool) -> RegressorOptions {
@@ -23,7 +25,10 @@ fn options(viscous: bool, coulomb: bool, armature: bool) -> RegressorOptions {
 }
 
 /// N×n log arrays with the same N, each named in its own error.
-fn log_arrays<'py>(model: &holodyn::Model, args: &[(&Bound<'py, PyAny>, &str)]) -> PyResult<Vec<Matrix<'py>>> {
+fn log_arrays<'py>(
+    model: &holodyn::Model,
+    args: &[(&Bound<'py, PyAny>, &str)],
+) -> PyResult<Vec<Matrix<'py>>> {
     let n = model.n();
     let first = matrix(args[0].0, args[0].1, None, n)?;
     let rows = first.rows();
@@ -116,12 +121,20 @@ impl PyBaseParameters {
         (o.viscous, o.coulomb, o.armature)
     }
     /// β = K Θ for a full parameter vector Θ (length p).
-    fn beta<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn beta<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let t = vector(theta, "theta", Some(self.inner.num_params))?;
         Ok(array1(py, &self.inner.beta(t.as_slice()).py()?))
     }
     /// Y_b = Y[:, independent] of a full regressor Y (rows × p), so that Y_b β = Y Θ.
-    fn base_regressor<'py>(&self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn base_regressor<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let y = matrix(y, "Y", None, self.inner.num_params)?;
         let y = DMatrix::from_row_slice(y.rows(), self.inner.num_params, y.as_slice());
         Ok(array2(py, &self.inner.base_regressor(&y).py()?))
@@ -169,7 +182,12 @@ impl PyModel {
         armature: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = Some(self.model.n());
-        let (q, qd, qd_r, qdd_r) = (vector(q, "q", n)?, vector(qd, "qd", n)?, vector(qd_r, "qd_r", n)?, vector(qdd_r, "qdd_r", n)?);
+        let (q, qd, qd_r, qdd_r) = (
+            vector(q, "q", n)?,
+            vector(qd, "qd", n)?,
+            vector(qd_r, "qd_r", n)?,
+            vector(qdd_r, "qdd_r", n)?,
+        );
         let o = options(viscous, coulomb, armature);
         let mut y = DMatrix::zeros(self.model.n(), o.columns(self.model.n()));
         reg::regressor_with_options(
@@ -201,11 +219,23 @@ impl PyModel {
         armature: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = Some(self.model.n());
-        let (q, qd, qdd) = (vector(q, "q", n)?, vector(qd, "qd", n)?, vector(qdd, "qdd", n)?);
+        let (q, qd, qdd) = (
+            vector(q, "q", n)?,
+            vector(qd, "qd", n)?,
+            vector(qdd, "qdd", n)?,
+        );
         let o = options(viscous, coulomb, armature);
         let mut y = DMatrix::zeros(self.model.n(), o.columns(self.model.n()));
-        reg::joint_torque_regressor_with_options(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), qdd.as_slice(), &o, &mut y)
-            .py()?;
+        reg::joint_torque_regressor_with_options(
+            &self.model,
+            &mut self.data,
+            q.as_slice(),
+            qd.as_slice(),
+            qdd.as_slice(),
+            &o,
+            &mut y,
+        )
+        .py()?;
         Ok(array2(py, &y))
     }
 
@@ -224,7 +254,10 @@ impl PyModel {
         coulomb: bool,
         armature: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let a = log_arrays(&self.model, &[(q, "q"), (qd, "qd"), (qd_r, "qd_r"), (qdd_r, "qdd_r")])?;
+        let a = log_arrays(
+            &self.model,
+            &[(q, "q"), (qd, "qd"), (qd_r, "qd_r"), (qdd_r, "qdd_r")],
+        )?;
         let o = options(viscous, coulomb, armature);
         let (rows, cols) = (a[0].rows() * self.model.n(), o.columns(self.model.n()));
         let mut out = vec![0.0; rows * cols];
@@ -330,10 +363,17 @@ impl PyModel {
         coulomb: bool,
         armature: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let a = log_arrays(&self.model, &[(q, "q"), (qd, "qd"), (qdd, "qdd"), (tau, "tau")])?;
+        let a = log_arrays(
+            &self.model,
+            &[(q, "q"), (qd, "qd"), (qdd, "qdd"), (tau, "tau")],
+        )?;
         let rows = a[0].rows();
         let w = match weights {
-            Some(w) => Some(matrix(w, "weights", Some(rows), self.model.n())?.as_slice().to_vec()),
+            Some(w) => Some(
+                matrix(w, "weights", Some(rows), self.model.n())?
+                    .as_slice()
+                    .to_vec(),
+            ),
             None => None,
         };
         let ls = LeastSquaresOptions { weights: w, ridge };
@@ -383,8 +423,15 @@ impl PyModel {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let a = log_arrays(&self.model, &[(q, "q"), (qd, "qd"), (qdd, "qdd")])?;
         let beta = vector(beta, "beta", Some(base.inner.rank))?;
-        let tau = ident::predict_base(&self.model, &base.inner, beta.as_slice(), a[0].as_slice(), a[1].as_slice(), a[2].as_slice())
-            .py()?;
+        let tau = ident::predict_base(
+            &self.model,
+            &base.inner,
+            beta.as_slice(),
+            a[0].as_slice(),
+            a[1].as_slice(),
+            a[2].as_slice(),
+        )
+        .py()?;
         array2_rows(py, tau, a[0].rows(), self.model.n())
     }
 }
@@ -404,19 +451,25 @@ pub fn exciting_trajectory<'py>(
     q0: Option<&Bound<'py, PyAny>>,
     limits: Option<&Bound<'py, PyAny>>,
     seed: u64,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+)> {
     let t = vector(t, "t", None)?;
     let q0 = q0.map(|q| vector(q, "q0", Some(n))).transpose()?;
     // limits may hold ±inf (unknown limits), so they are not read with `matrix`
     let lim: Option<Vec<(f64, f64)>> = match limits {
         Some(l) => {
             let np = py.import("numpy")?;
-            let arr = np
-                .call_method1("asarray", (l, "float64"))
-                .map_err(|e| HolodynError::new_err(format!("limits: cannot convert to a float64 array ({e})")))?;
+            let arr = np.call_method1("asarray", (l, "float64")).map_err(|e| {
+                HolodynError::new_err(format!("limits: cannot convert to a float64 array ({e})"))
+            })?;
             let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
             if shape != [n, 2] {
-                return Err(HolodynError::new_err(format!("limits: expected shape ({n}, 2), got {shape:?}")));
+                return Err(HolodynError::new_err(format!(
+                    "limits: expected shape ({n}, 2), got {shape:?}"
+                )));
             }
             let v: Vec<Vec<f64>> = arr.call_method0("tolist")?.extract()?;
             Some(v.into_iter().map(|r| (r[0], r[1])).collect())
@@ -435,5 +488,9 @@ pub fn exciting_trajectory<'py>(
         t.as_slice(),
     )
     .map_err(to_py)?;
-    Ok((array2_rows(py, q, nt, n)?, array2_rows(py, qd, nt, n)?, array2_rows(py, qdd, nt, n)?))
+    Ok((
+        array2_rows(py, q, nt, n)?,
+        array2_rows(py, qd, nt, n)?,
+        array2_rows(py, qdd, nt, n)?,
+    ))
 }
