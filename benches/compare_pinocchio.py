@@ -57,7 +57,7 @@ def main():
     results = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
                "pinocchio": pin.__version__, "holodyn": hd.__version__, "rows": []}
     print(f"pinocchio {pin.__version__}, holodyn {hd.__version__}, python {platform.python_version()}")
-    print(f"{'robot':6} {'algorithm':28} {'holodyn µs':>11} {'pin µs':>9} {'pin/holodyn':>12}")
+    print(f"{'robot':6} {'algorithm':44} {'holodyn µs':>11} {'pin µs':>9} {'pin/holodyn':>12}")
     for name in args.robots:
         arm, pm, fid = load(name, robots_dir)
         pd = pm.createData()
@@ -80,12 +80,13 @@ def main():
             ("forward_dynamics (aba)", arm.forward_dynamics, lambda q, v, t: pin.aba(pm, pd, q, v, t), S3),
             ("ee jacobian (LWA)", lambda q, v, a: arm.jacobian(q), lambda q, v, a: pin_jac(q), S),
         ]
-        if hasattr(arm, "joint_torque_regressor"):
-            rows.append(("joint_torque_regressor", arm.joint_torque_regressor, pin_reg, S))
+        rows.append(("joint_torque_regressor", arm.joint_torque_regressor, pin_reg, S))
+        # the Slotine–Li form (q̇_r ≠ q̇), which Pinocchio lacks, against its plain regressor
+        rows.append(("regressor (Slotine-Li)", lambda q, v, a: arm.regressor(q, v, a, v), pin_reg, S))
         for label, ours, theirs, states in rows:
             t_h = per_call(ours, states, args.number, args.repeat)
             t_p = per_call(theirs, states, args.number, args.repeat)
-            print(f"{name:6} {label:28} {t_h*1e6:11.3f} {t_p*1e6:9.3f} {t_p/t_h:12.2f}")
+            print(f"{name:6} {label:44} {t_h*1e6:11.3f} {t_p*1e6:9.3f} {t_p/t_h:12.2f}")
             results["rows"].append({"robot": name, "algorithm": label, "holodyn_us": t_h * 1e6, "pin_us": t_p * 1e6})
         # batch forms against a Python loop of pin calls
         N = args.batch
@@ -96,10 +97,12 @@ def main():
         for label, ours, theirs in [
             ("rnea_batch", lambda: arm.rnea_batch(Q, V, A), lambda: [pin.rnea(pm, pd, Q[k], V[k], A[k]) for k in range(N)]),
             ("forward_dynamics_batch", lambda: arm.forward_dynamics_batch(Q, V, T), lambda: [pin.aba(pm, pd, Q[k], V[k], T[k]) for k in range(N)]),
+            ("joint_torque_regressor_batch", lambda: arm.joint_torque_regressor_batch(Q, V, A),
+             lambda: [pin.computeJointTorqueRegressor(pm, pd, Q[k], V[k], A[k]) for k in range(N)]),
         ]:
             t_h = per_call(ours, [()], 3, args.repeat) / N
             t_p = per_call(theirs, [()], 3, args.repeat) / N
-            print(f"{name:6} {label + f' (N={N}, per state)':28} {t_h*1e6:11.3f} {t_p*1e6:9.3f} {t_p/t_h:12.2f}")
+            print(f"{name:6} {label + f' (N={N}, per state)':44} {t_h*1e6:11.3f} {t_p*1e6:9.3f} {t_p/t_h:12.2f}")
             results["rows"].append({"robot": name, "algorithm": label, "holodyn_us": t_h * 1e6, "pin_us": t_p * 1e6})
     if args.json:
         with open(args.json, "w") as f:

@@ -2,15 +2,16 @@
 //! inverse-dynamics (joint-torque) regressor, over many random states.
 //!
 //! `cargo bench --bench regressor` (release profile; add `-- --quick` for a short run).
-//! TODO: UR5 and Panda from their URDFs once the URDF loader lands (compare with
-//! Pinocchio's computeJointTorqueRegressor, NOTES.md anchor figures).
+//! UR5 and Panda come from example-robot-data (benches/robots.rs); compare with
+//! Pinocchio's computeJointTorqueRegressor in benches/compare_pinocchio.py.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use holodyn::prng::SplitMix64;
 use holodyn::regressor::{joint_torque_regressor, regressor};
-use holodyn::robots::puma560;
+
+mod robots;
 use holodyn::spatial::{rot_zyx, Inertia, Mat3, Transform, Vec3};
 use holodyn::{Body, Data, JointKind, Model};
 use nalgebra::DMatrix;
@@ -86,7 +87,9 @@ fn bench_model(c: &mut Criterion, model: &Model) {
 }
 
 fn benches(c: &mut Criterion) {
-    bench_model(c, &puma560());
+    for (_, model) in robots::bench_robots() {
+        bench_model(c, &model);
+    }
     bench_model(c, &random_chain7(7));
 }
 
