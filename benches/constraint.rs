@@ -1,19 +1,29 @@
-//! Constraint-space evaluation on the PUMA 560 pressed on a sphere:
-//! `update` (X_c, J_c, J̇_c, M_c, C_c, G_c), `update_regressor` (Ȳ_c) and
-//! both together, the per-step cost of the adaptive hybrid law (goal < 2 µs
-//! once the fast joint-space regressor lands).
+//! Constraint-space evaluation on a sphere (UR5 and PUMA 560):
+//! `update_motion` (X_c, Ẋ_c, J_c and its LU, J̇_c), `update` (plus M, C, G and
+//! M_c, C_c, G_c), `update_regressor` (Ȳ_c), and the per-step cost of the
+//! adaptive hybrid law, `update_motion + update_regressor`.
 
 use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use holodyn::constraint::{project_onto_surface, ConstraintSpace, IkOptions, Sphere, Surface};
-use holodyn::robots::puma560;
 use holodyn::Data;
 
+mod robots;
+
 fn bench(c: &mut Criterion) {
-    let model = puma560();
-    let q0 = [0.3, -0.6, 0.4, 0.5, 0.8, -0.3];
+    for (name, model) in robots::bench_robots() {
+        if model.n() == 6 {
+            bench_robot(c, name, &model);
+        }
+    }
+}
+
+fn bench_robot(c: &mut Criterion, name: &str, model: &holodyn::Model) {
+    let model = model.clone();
+    // a well-conditioned pose of each arm, away from the workspace boundary
+    let q0 = if name == "ur5" { [0.3, -1.2, 1.5, -1.9, -1.4, 0.2] } else { [0.3, -0.6, 0.4, 0.5, 0.8, -0.3] };
     let mut data = Data::new(&model);
     holodyn::kinematics::forward_kinematics(&model, &mut data, &q0).unwrap();
     let e = data.ee.pos;
@@ -30,7 +40,21 @@ fn bench(c: &mut Criterion) {
     let mut cs = ConstraintSpace::new(&model, sphere).unwrap();
     cs.update(&model, &mut data, &q, &qd).unwrap();
 
-    let mut g = c.benchmark_group("constraint/puma560-sphere");
+    let mut g = c.benchmark_group(format!("constraint/{name}-sphere"));
+    g.bench_function("update_motion", |b| {
+        b.iter(|| {
+            cs.update_motion(&model, &mut data, black_box(&q), black_box(&qd))
+                .unwrap()
+        })
+    });
+    g.bench_function("update_motion+regressor (adaptive law)", |b| {
+        b.iter(|| {
+            cs.update_motion(&model, &mut data, black_box(&q), black_box(&qd))
+                .unwrap();
+            cs.update_regressor(&model, &mut data, black_box(&xd_r), black_box(&xdd_r))
+                .unwrap()
+        })
+    });
     g.bench_function("update", |b| {
         b.iter(|| {
             cs.update(&model, &mut data, black_box(&q), black_box(&qd))

@@ -112,7 +112,9 @@ pub(crate) fn norm1(a: &DMatrix<f64>) -> f64 {
     best
 }
 
-/// C ← α A B + β C.
+/// C ← α A B + β C. Square A of size 2, 3 or 6 (every task space) goes
+/// through nalgebra's fixed-size, fully unrolled products, one column of B at
+/// a time; other shapes through a plain column-major loop.
 pub(crate) fn gemm(
     c: &mut DMatrix<f64>,
     alpha: f64,
@@ -120,28 +122,69 @@ pub(crate) fn gemm(
     b: &DMatrix<f64>,
     beta: f64,
 ) {
-    debug_assert!(a.ncols() == b.nrows() && c.nrows() == a.nrows() && c.ncols() == b.ncols());
-    for j in 0..b.ncols() {
-        for i in 0..a.nrows() {
-            let mut s = 0.0;
-            for k in 0..a.ncols() {
-                s += a[(i, k)] * b[(k, j)];
+    let (m, kdim, ncols) = (a.nrows(), a.ncols(), b.ncols());
+    assert!(kdim == b.nrows() && c.nrows() == m && c.ncols() == ncols);
+    match (m, kdim) {
+        (6, 6) => fixed_columns::<6, false>(c, alpha, a, b, beta),
+        (3, 3) => fixed_columns::<3, false>(c, alpha, a, b, beta),
+        (2, 2) => fixed_columns::<2, false>(c, alpha, a, b, beta),
+        _ => {
+            let (a, b) = (a.as_slice(), b.as_slice());
+            for (j, cj) in c.as_mut_slice().chunks_exact_mut(m).enumerate() {
+                if beta == 0.0 {
+                    cj.fill(0.0);
+                } else if beta != 1.0 {
+                    cj.iter_mut().for_each(|v| *v *= beta);
+                }
+                for (k, ak) in a.chunks_exact(m).enumerate() {
+                    let s = alpha * b[k + j * kdim];
+                    for (ci, ai) in cj.iter_mut().zip(ak) {
+                        *ci += s * ai;
+                    }
+                }
             }
-            c[(i, j)] = alpha * s + if beta == 0.0 { 0.0 } else { beta * c[(i, j)] };
         }
     }
 }
 
 /// C ← Aᵀ B.
 pub(crate) fn gemm_tn(c: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
-    debug_assert!(a.nrows() == b.nrows() && c.nrows() == a.ncols() && c.ncols() == b.ncols());
-    for j in 0..b.ncols() {
-        for i in 0..a.ncols() {
-            let mut s = 0.0;
-            for k in 0..a.nrows() {
-                s += a[(k, i)] * b[(k, j)];
+    let (kdim, m, ncols) = (a.nrows(), a.ncols(), b.ncols());
+    assert!(b.nrows() == kdim && c.nrows() == m && c.ncols() == ncols);
+    match (m, kdim) {
+        (6, 6) => fixed_columns::<6, true>(c, 1.0, a, b, 0.0),
+        (3, 3) => fixed_columns::<3, true>(c, 1.0, a, b, 0.0),
+        (2, 2) => fixed_columns::<2, true>(c, 1.0, a, b, 0.0),
+        _ => {
+            let (a, b) = (a.as_slice(), b.as_slice());
+            for (cj, bj) in c.as_mut_slice().chunks_exact_mut(m).zip(b.chunks_exact(kdim)) {
+                for (ci, ai) in cj.iter_mut().zip(a.chunks_exact(kdim)) {
+                    *ci = ai.iter().zip(bj).map(|(x, y)| x * y).sum();
+                }
             }
-            c[(i, j)] = s;
+        }
+    }
+}
+
+/// C ← α op(A) B + β C for a square N×N A (op = transpose when `T`), with
+/// stack-allocated fixed-size matrices.
+fn fixed_columns<const N: usize, const T: bool>(
+    c: &mut DMatrix<f64>,
+    alpha: f64,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    beta: f64,
+) {
+    let a = nalgebra::SMatrix::<f64, N, N>::from_column_slice(a.as_slice());
+    let a = if T { a.transpose() } else { a } * alpha;
+    for (cj, bj) in c.as_mut_slice().chunks_exact_mut(N).zip(b.as_slice().chunks_exact(N)) {
+        let r = a * nalgebra::SVector::<f64, N>::from_column_slice(bj);
+        if beta == 0.0 {
+            cj.copy_from_slice(r.as_slice());
+        } else {
+            for (ci, ri) in cj.iter_mut().zip(r.iter()) {
+                *ci = beta * *ci + ri;
+            }
         }
     }
 }

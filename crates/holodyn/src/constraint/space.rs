@@ -35,6 +35,7 @@ pub const JC_COND_MAX: f64 = 1e10;
 enum Stage {
     Empty,
     Kinematics,
+    Motion,
     Dynamics,
 }
 
@@ -178,12 +179,12 @@ impl ConstraintSpace {
         Ok(())
     }
 
-    /// The full evaluation at (q, q̇): everything of
+    /// Velocity level at (q, q̇): everything of
     /// [`ConstraintSpace::update_kinematics`], plus ṗ = J_a q̇, Ẋ_c = J_c q̇ (20),
-    /// J̇_φ, J̇_c = J̇_φ J_a + J_φ J̇_a, and M_c, C_c, G_c of (24)/(25).
-    /// Allocation-free. On error (Euler singularity cos β ≈ 0, J_c near a
-    /// kinematic singularity, a surface failing (12)) nothing is left valid.
-    pub fn update(&mut self, model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<()> {
+    /// J̇_φ and J̇_c = J̇_φ J_a + J_φ J̇_a — all the adaptive law needs before
+    /// [`ConstraintSpace::update_regressor`]. M_c, C_c, G_c are left stale.
+    /// Allocation-free.
+    pub fn update_motion(&mut self, model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<()> {
         self.stage = Stage::Empty;
         self.check_model(model, data)?;
         check_vector("q", q, self.n)?;
@@ -214,6 +215,18 @@ impl ConstraintSpace {
             .eval_dot(&self.p, &self.p_dot, &mut self.j_phi_dot)?;
         gemm(&mut self.j_c_dot, 1.0, &self.j_phi_dot, &self.j_a, 0.0);
         gemm(&mut self.j_c_dot, 1.0, &self.j_phi, &self.j_a_dot, 1.0);
+        self.stage = Stage::Motion;
+        Ok(())
+    }
+
+    /// The full evaluation at (q, q̇): [`ConstraintSpace::update_motion`] plus
+    /// the joint-space M, C, G and M_c, C_c, G_c of (24)/(25).
+    /// Allocation-free. On error (Euler singularity cos β ≈ 0, J_c near a
+    /// kinematic singularity, a surface failing (12)) nothing is left valid.
+    pub fn update(&mut self, model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<()> {
+        self.update_motion(model, data, q, qd)?;
+        self.stage = Stage::Empty;
+        let n = self.n;
 
         // joint-space M, C (Christoffel), G
         mass_matrix_after_fk(model, data, &mut self.m_joint);
@@ -264,7 +277,7 @@ impl ConstraintSpace {
         xd_r: &[f64],
         xdd_r: &[f64],
     ) -> Result<()> {
-        if self.stage < Stage::Dynamics {
+        if self.stage < Stage::Motion {
             return Err(not_ready("update_regressor"));
         }
         self.check_model(model, data)?;
@@ -281,11 +294,9 @@ impl ConstraintSpace {
             &self.qdd_r,
             &mut self.y,
         );
-        self.y_c.copy_from(&self.y);
-        for c in 0..self.y_c.ncols() {
-            let col = &mut self.y_c.as_mut_slice()[c * self.n..(c + 1) * self.n];
-            lu_solve_transpose(&self.lu, &self.piv, col);
-        }
+        // Ȳ_c = J_c⁻ᵀ Y with the explicit inverse of the last update (one product,
+        // cheaper than 10n triangular solves)
+        gemm_tn(&mut self.y_c, &self.j_c_inv, &self.y);
         Ok(())
     }
 
