@@ -62,13 +62,39 @@ pub(crate) fn rnea_after_fk(
         v_par = v;
         a_par = a;
     }
-    for i in (0..n).rev() {
-        let f = data.f[i];
-        tau[i] = model.bodies[i].motion_subspace().dot(&f);
-        if i > 0 {
-            let fp = data.x_local[i].force_to_parent(&f);
-            data.f[i - 1] += fp;
-        }
+    backward_pass(model, data, tau);
+}
+
+/// The forward half of the reference pass after FK: body velocities v (from
+/// q̇) and w (from q̇_r) and the polarised reference acceleration a into
+/// `data.v`, `data.w`, `data.a` (module docs). Shared by the reference pass and
+/// the regressor.
+pub(crate) fn reference_motion_after_fk(
+    model: &Model,
+    data: &mut Data,
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    with_gravity: bool,
+) {
+    let mut v_par = Motion::ZERO;
+    let mut w_par = Motion::ZERO;
+    let mut a_par = base_acceleration(model, with_gravity);
+    for (i, b) in model.bodies.iter().enumerate() {
+        let x = &data.x_local[i];
+        let s = b.motion_subspace();
+        let vj = s.scale(qd[i]);
+        let wj = s.scale(qd_r[i]);
+        let v = x.motion_to_child(&v_par) + vj;
+        let w = x.motion_to_child(&w_par) + wj;
+        let cross = v.cross_motion(&wj) + w.cross_motion(&vj);
+        let a = x.motion_to_child(&a_par) + s.scale(qdd_r[i]) + cross.scale(0.5);
+        data.v[i] = v;
+        data.w[i] = w;
+        data.a[i] = a;
+        v_par = v;
+        w_par = w;
+        a_par = a;
     }
 }
 
@@ -83,31 +109,20 @@ pub(crate) fn rnea_reference_after_fk(
     with_gravity: bool,
     tau: &mut [f64],
 ) {
-    let n = model.n();
-    let mut v_par = Motion::ZERO;
-    let mut w_par = Motion::ZERO;
-    let mut a_par = base_acceleration(model, with_gravity);
-    for i in 0..n {
-        let b = &model.bodies[i];
-        let x = &data.x_local[i];
-        let s = b.motion_subspace();
-        let vj = s.scale(qd[i]);
-        let wj = s.scale(qd_r[i]);
-        let v = x.motion_to_child(&v_par) + vj;
-        let w = x.motion_to_child(&w_par) + wj;
-        let cross = v.cross_motion(&wj) + w.cross_motion(&vj);
-        let a = x.motion_to_child(&a_par) + s.scale(qdd_r[i]) + cross.scale(0.5);
+    reference_motion_after_fk(model, data, qd, qd_r, qdd_r, with_gravity);
+    for (i, b) in model.bodies.iter().enumerate() {
+        let (v, w) = (data.v[i], data.w[i]);
         let iv = b.inertia.mul_motion(&v);
         let iw = b.inertia.mul_motion(&w);
-        data.f[i] = b.inertia.mul_motion(&a) + (v.cross_force(&iw) + w.cross_force(&iv)).scale(0.5);
-        data.v[i] = v;
-        data.w[i] = w;
-        data.a[i] = a;
-        v_par = v;
-        w_par = w;
-        a_par = a;
+        data.f[i] = b.inertia.mul_motion(&data.a[i]) + (v.cross_force(&iw) + w.cross_force(&iv)).scale(0.5);
     }
-    for i in (0..n).rev() {
+    backward_pass(model, data, tau);
+}
+
+/// τ_i = S_i · f_i with f_{i−1} += X_iᵀ f_i, from the tip down.
+#[inline]
+fn backward_pass(model: &Model, data: &mut Data, tau: &mut [f64]) {
+    for i in (0..model.n()).rev() {
         let f = data.f[i];
         tau[i] = model.bodies[i].motion_subspace().dot(&f);
         if i > 0 {

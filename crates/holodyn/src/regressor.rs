@@ -210,26 +210,9 @@ pub(crate) fn regressor_kernel<S: Sink>(
 ) {
     let n = model.n();
     // forward pass: v (from q̇), w (from q̇_r), a (reference acceleration with gravity)
-    let mut v_par = Motion::ZERO;
-    let mut w_par = Motion::ZERO;
-    let mut a_par = Motion::new(Vec3::zeros(), -model.gravity);
+    crate::dynamics::reference_motion_after_fk(model, data, qd, qd_r, qdd_r, true);
     for i in 0..n {
-        let b = &model.bodies[i];
-        let x = &data.x_local[i];
-        let s = b.motion_subspace();
-        let vj = s.scale(qd[i]);
-        let wj = s.scale(qd_r[i]);
-        let v = x.motion_to_child(&v_par) + vj;
-        let w = x.motion_to_child(&w_par) + wj;
-        let cross = v.cross_motion(&wj) + w.cross_motion(&vj);
-        let a = x.motion_to_child(&a_par) + s.scale(qdd_r[i]) + cross.scale(0.5);
-        data.reg_a[i] = body_regressor(&a, &v, &w);
-        data.v[i] = v;
-        data.w[i] = w;
-        data.a[i] = a;
-        v_par = v;
-        w_par = w;
-        a_par = a;
+        data.reg_a[i] = body_regressor(&data.a[i], &data.v[i], &data.w[i]);
     }
     // rows: Y[k, block i] = (S_k in frame i)ᵀ A_i for i ≥ k, zero before
     for k in 0..n {
