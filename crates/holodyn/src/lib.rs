@@ -11,7 +11,10 @@
 //! [`spatial`] → [`model`] (+ [`urdf`], [`robots`]) → [`data`] (workspace) →
 //! [`kinematics`] → [`dynamics`] → [`regressor`] (Y) → [`base_parameters`]
 //! (identifiable combinations) → [`identification`] (least squares, excitation)
-//! → [`constraint`] (surfaces, constraint-space model (24)–(25), IK).
+//! → [`constraint`] (surfaces, constraint-space model (24)–(25), IK) →
+//! [`contact`] (the plant: rigid DAE (19) with Baumgarte, soft (17), sensors)
+//! → [`control`] (the hybrid adaptive law (26)–(38) and baselines) →
+//! [`sim`] (plant + controller + RK4 + preallocated log).
 //! [`prng`] is a tiny seeded generator for reproducible sampling.
 //!
 //! Every algorithm comes as a free function `algo(&model, &mut data, inputs…, out)`
@@ -20,6 +23,8 @@
 
 pub mod base_parameters;
 pub mod constraint;
+pub mod contact;
+pub mod control;
 pub mod data;
 pub mod dynamics;
 pub mod error;
@@ -29,6 +34,7 @@ pub mod model;
 pub mod prng;
 pub mod regressor;
 pub mod robots;
+pub mod sim;
 pub mod spatial;
 pub mod urdf;
 

@@ -1,0 +1,429 @@
+//! The plant: the manipulator with its TRUE parameters Θ in contact with the
+//! environment, rigid (the DAE (19)) or soft ((17)), and the sensors.
+//!
+//! # Rigid contact, (19) at acceleration level
+//!
+//! M q̈ + C q̇ + G + J_Ωᵀ f = T with x_f(q) = 0. Differentiating twice,
+//! ẍ_f = J_Ω q̈ + J̇_Ω q̇, and instead of ẍ_f = 0 the constraint is imposed
+//! with Baumgarte stabilisation
+//!
+//! ```text
+//! ẍ_f = −2α ẋ_f − β² x_f        (α, β > 0; α = β is critically damped)
+//! ```
+//!
+//! so that drift of x_f, ẋ_f (rounding, integration error) decays like
+//! e^{−βt} instead of growing. With h = C q̇ + G and q̈ = M⁻¹(T − h − J_Ωᵀ f):
+//!
+//! ```text
+//! J_Ω M⁻¹(T − h) − (J_Ω M⁻¹ J_Ωᵀ) f + J̇_Ω q̇ = −2α ẋ_f − β² x_f
+//! ⇒ (J_Ω M⁻¹ J_Ωᵀ) f = J_Ω M⁻¹ (T − h) + J̇_Ω q̇ + 2α ẋ_f + β² x_f
+//! ```
+//!
+//! J_Ω = J_f J_a is the first m rows of J_c, J̇_Ω q̇ the first m rows of
+//! J̇_c q̇; f > 0 means the arm presses (x_f is positive into the
+//! environment, so a pressing arm would penetrate without f). The solve is
+//! the Schur complement S = J_Ω M⁻¹ J_Ωᵀ (m×m, SPD) with a Cholesky factor of
+//! M. It is exposed as the affine map **f = A T + b** with
+//! A = S⁻¹ (M⁻¹ J_Ωᵀ)ᵀ and b = S⁻¹(−J_Ω M⁻¹ h + J̇_Ω q̇ + 2α ẋ_f + β² x_f),
+//! which the continuous controller needs to close its algebraic loop exactly.
+//!
+//! # Unilateral rigid contact (optional)
+//!
+//! The contact mode is decided once per integration step (held over the RK4
+//! stages, see [`crate::sim`]): a closed contact opens when the solved force
+//! has a negative component (the surface would have to pull); the arm then
+//! flies freely with f = 0. An open contact closes when every x_f ≥ 0
+//! (it reached the surface); at closing, a **plastic impact** removes the
+//! normal velocity: q̇⁺ = q̇ − M⁻¹J_Ωᵀ S⁻¹ J_Ω q̇ (the mass-weighted
+//! projection, so J_Ω q̇⁺ = 0, no bounce); the small penetration left is
+//! pulled back by the Baumgarte term.
+//!
+//! # Soft contact (17)
+//!
+//! f = k_s · max(0, x_f) + d · ẋ_f while x_f > 0, clamped at f ≥ 0 (a damper
+//! cannot pull), and f = 0 (free flight) otherwise. Here f does not depend on
+//! T: A = 0, b = f(q, q̇).
+//!
+//! # Sensors
+//!
+//! [`Sensor`] adds a bias, Gaussian noise (seeded [`SplitMix64`]) and an
+//! optional first-order low-pass (backward Euler at the sample period) to the
+//! force, and Gaussian noise to q and q̇.
+
+use nalgebra::DMatrix;
+
+use crate::constraint::ConstraintSpace;
+use crate::dynamics::{cholesky_in_place, cholesky_solve_in_place};
+use crate::error::{Error, Result};
+use crate::prng::SplitMix64;
+
+/// The environment model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContactModel {
+    /// Rigid surface: the DAE (19) with Baumgarte gains (α, β).
+    Rigid {
+        alpha: f64,
+        beta: f64,
+        /// Allow the contact to open (f ≥ 0) instead of a bilateral constraint.
+        unilateral: bool,
+    },
+    /// Soft surface (17): f = k_s max(0, x_f) + d ẋ_f, clamped ≥ 0.
+    Soft { stiffness: f64, damping: f64 },
+}
+
+impl ContactModel {
+    /// Checks the gains.
+    pub fn validate(&self) -> Result<()> {
+        match *self {
+            ContactModel::Rigid { alpha, beta, .. } => {
+                if !(alpha >= 0.0 && beta >= 0.0 && alpha.is_finite() && beta.is_finite()) {
+                    return Err(Error::Invalid(format!(
+                        "baumgarte: gains must be finite and >= 0, got ({alpha}, {beta})"
+                    )));
+                }
+            }
+            ContactModel::Soft { stiffness, damping } => {
+                if !(stiffness > 0.0 && stiffness.is_finite()) {
+                    return Err(Error::Invalid(format!(
+                        "stiffness: must be finite and > 0, got {stiffness}"
+                    )));
+                }
+                if !(damping >= 0.0 && damping.is_finite()) {
+                    return Err(Error::Invalid(format!(
+                        "damping: must be finite and >= 0, got {damping}"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether this is a rigid model.
+    pub fn is_rigid(&self) -> bool {
+        matches!(self, ContactModel::Rigid { .. })
+    }
+}
+
+/// The plant workspace: everything for the force and acceleration at one
+/// state, allocated in [`Plant::new`]; the per-step calls do not allocate.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    contact: ContactModel,
+    n: usize,
+    m: usize,
+    in_contact: bool,
+    /// Cholesky factor of M (lower triangle).
+    chol: DMatrix<f64>,
+    /// h = C q̇ + G.
+    h: Vec<f64>,
+    /// W = M⁻¹ J_Ωᵀ (n×m).
+    w: DMatrix<f64>,
+    /// S = J_Ω M⁻¹ J_Ωᵀ, then its Cholesky factor (m×m).
+    s: DMatrix<f64>,
+    /// f = A T + b.
+    a: DMatrix<f64>,
+    b: Vec<f64>,
+    tmp_n: Vec<f64>,
+    tmp_m: Vec<f64>,
+}
+
+impl Plant {
+    /// Workspace for an n-joint arm on a surface with m normal coordinates.
+    pub fn new(n: usize, m: usize, contact: ContactModel) -> Result<Plant> {
+        contact.validate()?;
+        Ok(Plant {
+            contact,
+            n,
+            m,
+            in_contact: true,
+            chol: DMatrix::zeros(n, n),
+            h: vec![0.0; n],
+            w: DMatrix::zeros(n, m),
+            s: DMatrix::zeros(m, m),
+            a: DMatrix::zeros(m, n),
+            b: vec![0.0; m],
+            tmp_n: vec![0.0; n],
+            tmp_m: vec![0.0; m],
+        })
+    }
+
+    /// The environment model.
+    pub fn contact(&self) -> ContactModel {
+        self.contact
+    }
+
+    /// Whether the contact is closed (rigid) / penetrating (soft) at the last
+    /// [`Plant::update`].
+    pub fn in_contact(&self) -> bool {
+        self.in_contact
+    }
+
+    /// Marks the contact closed; call [`Plant::update`] again to form the map.
+    pub fn close(&mut self) {
+        self.in_contact = true;
+    }
+
+    /// Opens a rigid contact: free flight, f = 0 (the map becomes zero).
+    pub fn open(&mut self) {
+        self.in_contact = false;
+        self.a.fill(0.0);
+        self.b.fill(0.0);
+    }
+
+    /// At the state of the last `cs.update(model_true, data, q, qd)`:
+    /// factorises M, forms h = C q̇ + G and the affine force map f = A T + b
+    /// (zero map when the contact is open). For the soft model this also
+    /// decides `in_contact` (x_f > 0). Allocation-free.
+    pub fn update(&mut self, cs: &ConstraintSpace, qd: &[f64]) -> Result<()> {
+        let (n, m) = (self.n, self.m);
+        let mj = cs.joint_mass_matrix();
+        let cj = cs.joint_coriolis_matrix();
+        let g = cs.joint_gravity();
+        self.chol.copy_from(mj);
+        cholesky_in_place(&mut self.chol)?;
+        for i in 0..n {
+            let mut s = g[i];
+            for k in 0..n {
+                s += cj[(i, k)] * qd[k];
+            }
+            self.h[i] = s;
+        }
+        let jc = cs.j_c();
+        // W = M⁻¹ J_Ωᵀ, S = J_Ω W (needed for rigid contact and for impacts)
+        for j in 0..m {
+            for i in 0..n {
+                self.tmp_n[i] = jc[(j, i)];
+            }
+            cholesky_solve_in_place(&self.chol, &mut self.tmp_n);
+            for i in 0..n {
+                self.w[(i, j)] = self.tmp_n[i];
+            }
+        }
+        for r in 0..m {
+            for c in 0..m {
+                let mut s = 0.0;
+                for k in 0..n {
+                    s += jc[(r, k)] * self.w[(k, c)];
+                }
+                self.s[(r, c)] = s;
+            }
+        }
+        let x_f = &cs.x_c()[..m];
+        let xd_f = &cs.x_c_dot()[..m];
+        match self.contact {
+            ContactModel::Rigid { alpha, beta, .. } => {
+                cholesky_in_place(&mut self.s).map_err(|_| Error::Singular {
+                    what: "contact Schur complement J_Ω M⁻¹ J_Ωᵀ".into(),
+                    detail: "not positive definite (J_Ω rank deficient)".into(),
+                })?;
+                if !self.in_contact {
+                    self.a.fill(0.0);
+                    self.b.fill(0.0);
+                    return Ok(());
+                }
+                // A = S⁻¹ Wᵀ, column by column of Aᵀ... row-wise: A[:, i] = S⁻¹ W[i, :]ᵀ
+                for i in 0..n {
+                    for j in 0..m {
+                        self.tmp_m[j] = self.w[(i, j)];
+                    }
+                    cholesky_solve_in_place(&self.s, &mut self.tmp_m);
+                    for j in 0..m {
+                        self.a[(j, i)] = self.tmp_m[j];
+                    }
+                }
+                // b = S⁻¹(−Wᵀ h + J̇_Ω q̇ + 2α ẋ_f + β² x_f)
+                let jcd = cs.j_c_dot();
+                for j in 0..m {
+                    let mut s = 2.0 * alpha * xd_f[j] + beta * beta * x_f[j];
+                    for k in 0..n {
+                        s += jcd[(j, k)] * qd[k] - self.w[(k, j)] * self.h[k];
+                    }
+                    self.b[j] = s;
+                }
+                cholesky_solve_in_place(&self.s, &mut self.b);
+            }
+            ContactModel::Soft { stiffness, damping } => {
+                self.a.fill(0.0);
+                let mut any = false;
+                for j in 0..m {
+                    self.b[j] = if x_f[j] > 0.0 {
+                        any = true;
+                        (stiffness * x_f[j] + damping * xd_f[j]).max(0.0)
+                    } else {
+                        0.0
+                    };
+                }
+                self.in_contact = any;
+            }
+        }
+        Ok(())
+    }
+
+    /// The affine map f = A T + b of the last update (A is m×n).
+    pub fn force_map(&self) -> (&DMatrix<f64>, &[f64]) {
+        (&self.a, &self.b)
+    }
+
+    /// f = A T + b.
+    pub fn force(&self, tau: &[f64], f: &mut [f64]) {
+        for j in 0..self.m {
+            let mut s = self.b[j];
+            for k in 0..self.n {
+                s += self.a[(j, k)] * tau[k];
+            }
+            f[j] = s;
+        }
+    }
+
+    /// q̈ = M⁻¹ (T − h − J_Ωᵀ f) at the state of the last update.
+    pub fn acceleration(&self, cs: &ConstraintSpace, tau: &[f64], f: &[f64], qdd: &mut [f64]) {
+        let jc = cs.j_c();
+        for i in 0..self.n {
+            let mut s = tau[i] - self.h[i];
+            for j in 0..self.m {
+                s -= jc[(j, i)] * f[j];
+            }
+            qdd[i] = s;
+        }
+        cholesky_solve_in_place(&self.chol, qdd);
+    }
+
+    /// Plastic impact at closing: q̇ ← q̇ − M⁻¹J_Ωᵀ S⁻¹ J_Ω q̇, so J_Ω q̇ = 0.
+    /// Needs a rigid model and the factors of the last update at this state.
+    pub fn impact(&mut self, cs: &ConstraintSpace, qd: &mut [f64]) {
+        let jc = cs.j_c();
+        for j in 0..self.m {
+            let mut s = 0.0;
+            for k in 0..self.n {
+                s += jc[(j, k)] * qd[k];
+            }
+            self.tmp_m[j] = s;
+        }
+        cholesky_solve_in_place(&self.s, &mut self.tmp_m);
+        for i in 0..self.n {
+            let mut s = 0.0;
+            for j in 0..self.m {
+                s += self.w[(i, j)] * self.tmp_m[j];
+            }
+            qd[i] -= s;
+        }
+    }
+}
+
+/// Sensor imperfections. All zero: ideal sensors.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct SensorConfig {
+    /// Standard deviation of additive Gaussian force noise (N).
+    pub force_noise: f64,
+    /// Constant force bias (N), added to every component.
+    pub force_bias: f64,
+    /// Time constant of the first-order force low-pass (s); 0 = none.
+    pub force_filter_tau: f64,
+    /// Standard deviation of additive Gaussian noise on q and q̇.
+    pub joint_noise: f64,
+    /// Seed of the noise generator.
+    pub seed: u64,
+}
+
+impl SensorConfig {
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("force_noise", self.force_noise),
+            ("force_filter_tau", self.force_filter_tau),
+            ("joint_noise", self.joint_noise),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(Error::Invalid(format!(
+                    "{name}: must be finite and >= 0, got {v}"
+                )));
+            }
+        }
+        if !self.force_bias.is_finite() {
+            return Err(Error::Invalid(format!(
+                "force_bias: must be finite, got {}",
+                self.force_bias
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether any joint noise is configured.
+    pub fn has_joint_noise(&self) -> bool {
+        self.joint_noise > 0.0
+    }
+}
+
+/// The sensor state: the noise generator and the filter memory.
+#[derive(Clone, Debug)]
+pub struct Sensor {
+    cfg: SensorConfig,
+    rng: SplitMix64,
+    filt: Vec<f64>,
+    primed: bool,
+}
+
+impl Sensor {
+    pub fn new(cfg: SensorConfig, m: usize) -> Result<Sensor> {
+        cfg.validate()?;
+        Ok(Sensor {
+            cfg,
+            rng: SplitMix64::new(cfg.seed),
+            filt: vec![0.0; m],
+            primed: false,
+        })
+    }
+
+    /// Restarts the noise sequence and the filter (same seed → same run).
+    pub fn reset(&mut self) {
+        self.rng = SplitMix64::new(self.cfg.seed);
+        self.filt.iter_mut().for_each(|x| *x = 0.0);
+        self.primed = false;
+    }
+
+    pub fn config(&self) -> &SensorConfig {
+        &self.cfg
+    }
+
+    /// Force offsets only (bias + noise), no filter: `out = f + bias + noise`.
+    pub fn force_offset(&mut self, out: &mut [f64]) {
+        for o in out.iter_mut() {
+            let mut v = self.cfg.force_bias;
+            if self.cfg.force_noise > 0.0 {
+                v += self.cfg.force_noise * self.rng.normal();
+            }
+            *o = v;
+        }
+    }
+
+    /// A force sample taken every `period` seconds: bias, noise, then the
+    /// low-pass y ← y + period/(τ + period) (u − y) (primed with the first sample).
+    pub fn measure_force(&mut self, f_true: &[f64], period: f64, out: &mut [f64]) {
+        self.force_offset(out);
+        for (o, f) in out.iter_mut().zip(f_true) {
+            *o += *f;
+        }
+        if self.cfg.force_filter_tau > 0.0 {
+            if !self.primed {
+                self.filt.copy_from_slice(out);
+            } else {
+                let a = period / (self.cfg.force_filter_tau + period);
+                for (y, u) in self.filt.iter_mut().zip(out.iter()) {
+                    *y += a * (*u - *y);
+                }
+            }
+            out.copy_from_slice(&self.filt);
+        }
+        self.primed = true;
+    }
+
+    /// Joint readings: `q_out = q + noise`, `qd_out = qd + noise`.
+    pub fn measure_joints(&mut self, q: &[f64], qd: &[f64], q_out: &mut [f64], qd_out: &mut [f64]) {
+        q_out.copy_from_slice(q);
+        qd_out.copy_from_slice(qd);
+        if self.cfg.joint_noise > 0.0 {
+            for x in q_out.iter_mut().chain(qd_out.iter_mut()) {
+                *x += self.cfg.joint_noise * self.rng.normal();
+            }
+        }
+    }
+}
