@@ -1,0 +1,185 @@
+//! Zero heap allocations over a whole closed-loop run after setup
+//! (`Simulation::new`, `make_log`). A counting global allocator wraps the
+//! system one; the test holds a mutex through setup and the counted window so
+//! no other test thread of this binary allocates meanwhile.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+use holodyn::constraint::{solve_ik, IkOptions, PlanarLine, Sphere, Surface};
+use holodyn::contact::ContactModel;
+use holodyn::control::{ControlLaw, PdGains};
+use holodyn::robots::{planar, puma560, PlanarLink};
+use holodyn::sim::{Mode, SimConfig, Simulation, Status, Trajectory};
+use holodyn::{Data, Model, TaskSpace};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(p, l, s) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+static WINDOW: Mutex<()> = Mutex::new(());
+
+/// A constant-force, slowly moving task of `steps` steps from the IK start.
+fn task(
+    model: &Model,
+    s: Arc<dyn Surface>,
+    q_guess: &[f64],
+    steps: usize,
+) -> (Vec<f64>, [Vec<f64>; 4]) {
+    let n = model.n();
+    let m = s.m();
+    let mut cs = holodyn::constraint::ConstraintSpace::new(model, s.clone()).unwrap();
+    let mut data = Data::new(model);
+    cs.update_kinematics(model, &mut data, q_guess).unwrap();
+    let mut target = cs.x_c().to_vec();
+    target[..m].iter_mut().for_each(|x| *x = 0.0);
+    let q0 = solve_ik(model, s, &target, q_guess, IkOptions::default())
+        .unwrap()
+        .q;
+    let p = n - m;
+    let mut x = Vec::new();
+    for k in 0..=steps {
+        for i in 0..p {
+            x.push(target[m + i] + 1e-3 * k as f64 * 1e-3);
+        }
+    }
+    let xd = vec![1e-3; (steps + 1) * p];
+    let xdd = vec![0.0; (steps + 1) * p];
+    let f = vec![10.0; (steps + 1) * m];
+    (q0, [x, xd, xdd, f])
+}
+
+#[test]
+fn a_whole_run_does_not_allocate() {
+    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
+    let p2 = planar(
+        &[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.2)],
+        None,
+    )
+    .unwrap();
+    let wall: Arc<dyn Surface> =
+        Arc::new(PlanarLine::new([1.2, 0.0], [-1.0, 0.0], TaskSpace::PlanarXY).unwrap());
+    let puma = puma560();
+    let qp = [0.3, -0.6, 0.4, 0.5, 0.8, -0.3];
+    let mut data = Data::new(&puma);
+    holodyn::kinematics::forward_kinematics(&puma, &mut data, &qp).unwrap();
+    let e = data.ee.pos;
+    let sphere: Arc<dyn Surface> =
+        Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
+    let cases: Vec<(Model, Arc<dyn Surface>, Vec<f64>)> =
+        vec![(p2, wall, vec![0.6, -1.0]), (puma, sphere, qp.to_vec())];
+    let steps = 200;
+    for (model, surface, q_guess) in &cases {
+        let n = model.n();
+        let (q0, [x, xd, xdd, f]) = task(model, surface.clone(), q_guess, steps);
+        let traj = Trajectory {
+            x_pd: &x,
+            xd_pd: &xd,
+            xdd_pd: &xdd,
+            f_d: &f,
+        };
+        let qd0 = vec![0.0; n];
+        let mut configs = Vec::new();
+        for (mode, contact, law, noise) in [
+            (
+                Mode::Continuous,
+                ContactModel::Rigid {
+                    alpha: 10.0,
+                    beta: 10.0,
+                    unilateral: false,
+                },
+                ControlLaw::Adaptive,
+                0.0,
+            ),
+            (
+                Mode::Continuous,
+                ContactModel::Rigid {
+                    alpha: 10.0,
+                    beta: 10.0,
+                    unilateral: true,
+                },
+                ControlLaw::Fixed,
+                0.1,
+            ),
+            (
+                Mode::Sampled,
+                ContactModel::Soft {
+                    stiffness: 5e4,
+                    damping: 100.0,
+                },
+                ControlLaw::Adaptive,
+                0.1,
+            ),
+            (
+                Mode::Sampled,
+                ContactModel::Rigid {
+                    alpha: 10.0,
+                    beta: 10.0,
+                    unilateral: false,
+                },
+                ControlLaw::HybridPd(PdGains::default()),
+                0.0,
+            ),
+        ] {
+            let mut cfg = SimConfig::new(n);
+            cfg.mode = mode;
+            cfg.contact = contact;
+            cfg.controller.law = law;
+            cfg.controller.u_diag = vec![10.0; 10 * n];
+            if n == 6 {
+                // gains the light PUMA wrist (M_c eigenvalues ~2e-5) tolerates at 1 ms
+                cfg.controller.k_diag = vec![20.0, 10.0, 10.0, 0.005, 0.005, 0.005];
+                if let ControlLaw::HybridPd(_) = law {
+                    cfg.controller.law = ControlLaw::HybridPd(PdGains {
+                        kp_motion: 0.05,
+                        kd_motion: 0.005,
+                        kp_force: 0.5,
+                        ki_force: 10.0,
+                    });
+                }
+            }
+            cfg.sensor.force_noise = noise;
+            cfg.sensor.joint_noise = noise * 1e-4;
+            if mode == Mode::Sampled {
+                cfg.sensor.force_filter_tau = 0.01 * noise;
+                cfg.controller.tau_rate_max = Some(1e4);
+            }
+            cfg.controller.tau_max = Some(500.0);
+            configs.push(cfg);
+        }
+        for cfg in configs {
+            let what = format!(
+                "{} {:?} {:?} {:?}",
+                model.name, cfg.mode, cfg.contact, cfg.controller.law
+            );
+            let mut sim = Simulation::new(model, surface.clone(), cfg).unwrap();
+            let mut log = sim.make_log(steps + 1);
+            let mut calls = 0usize;
+            let mut cb = |_: f64| calls += 1;
+            let before = ALLOCS.load(Ordering::SeqCst);
+            let r = sim.run(&q0, &qd0, &traj, &mut log, Some(&mut cb));
+            let allocs = ALLOCS.load(Ordering::SeqCst) - before;
+            r.unwrap();
+            assert_eq!(log.status.status, Status::Ok, "{what}: {:?}", log.status);
+            assert_eq!(allocs, 0, "{what}: {allocs} allocations");
+            assert!(calls >= 100, "{what}: progress called {calls} times");
+        }
+    }
+}
