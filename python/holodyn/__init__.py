@@ -12,12 +12,14 @@ from ._holodyn import (
     HolodynError,
     Model,
     SingularError,
+    Simulation,
     __version__,
 )
 from . import robots
 
 __all__ = [
     "Model",
+    "Simulation",
     "robots",
     "HolodynError",
     "SingularError",

@@ -3,8 +3,10 @@
 
 use pyo3::prelude::*;
 
+mod constraint;
 mod convert;
 mod model;
+mod sim;
 
 #[pymodule]
 fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -14,6 +16,8 @@ fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SingularError", py.get_type::<convert::SingularError>())?;
     m.add("ConvergenceError", py.get_type::<convert::ConvergenceError>())?;
     m.add_class::<model::PyModel>()?;
+    m.add_class::<constraint::PySurface>()?;
+    m.add_class::<sim::PySimulation>()?;
     m.add_function(wrap_pyfunction!(model::planar, m)?)?;
     m.add_function(wrap_pyfunction!(model::puma560, m)?)?;
     Ok(())
