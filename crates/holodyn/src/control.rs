@@ -67,8 +67,15 @@
 //! J_cᵀ M̂_c Ē_f = M̂ J_c⁻¹ Ē_f, so B_q = J_cᵀ B_c = −k_F M̂ (J_c⁻¹)[:, :m],
 //! with M̂ the mass matrix of an estimate model whose inertias are overwritten
 //! with Θ̂ in place every call. Then T = T₀ + B_q f and
-//! (I − A B_q) f = A T₀ + b, an m×m solve. For the adaptive law the
-//! regressor is evaluated again at the solved Ẍ_r for dΘ̂/dt.
+//! (I − A B_q) f = A T₀ + b, an m×m solve.
+//!
+//! # Evaluation (cost)
+//!
+//! J_cᵀ Ȳ_c Θ̂ = Y(q, q̇, q̇_r, q̈_r) Θ̂ = M̂ q̈_r + Ĉ q̇_r + Ĝ is computed by the
+//! reference RNEA of the estimate model (O(n), no regressor), so the fixed
+//! law never forms a regressor; the adaptive law forms the joint-space
+//! Y once, at the final q̈_r, for dΘ̂/dt = −U⁻¹(Yᵀ J_c⁻¹ X_s + σΘ̂)
+//! (Ȳ_c = J_c⁻ᵀ Y, so Ȳ_cᵀ X_s = Yᵀ J_c⁻¹ X_s).
 //!
 //! # Practical limits (all off by default)
 //!
@@ -80,9 +87,11 @@ use nalgebra::DMatrix;
 
 use crate::constraint::{wrap_angle, ConstraintSpace};
 use crate::data::Data;
-use crate::dynamics::mass_matrix_after_fk;
+use crate::dynamics::{mass_matrix_after_fk, rnea_reference_after_fk};
 use crate::error::{Error, Result};
+use crate::kinematics::fk_unchecked;
 use crate::model::{Model, PARAMS_PER_BODY};
+use crate::regressor::regressor_after_fk;
 use crate::spatial::Inertia;
 
 /// Gains of the non-model hybrid PD/PI baseline.
@@ -275,6 +284,10 @@ pub struct Controller {
     e_f: Vec<f64>,
     force_c: Vec<f64>,
     tau: Vec<f64>,
+    qd_r: Vec<f64>,
+    qdd_r: Vec<f64>,
+    tmp: Vec<f64>,
+    y: DMatrix<f64>,
     theta_dot: Vec<f64>,
     sigma: f64,
 }
@@ -305,6 +318,10 @@ impl Controller {
             e_f: vec![0.0; m],
             force_c: vec![0.0; n],
             tau: vec![0.0; n],
+            qd_r: vec![0.0; n],
+            qdd_r: vec![0.0; n],
+            tmp: vec![0.0; n],
+            y: DMatrix::zeros(n, PARAMS_PER_BODY * n),
             theta_dot: vec![0.0; PARAMS_PER_BODY * n],
             sigma: 0.0,
         })
@@ -352,8 +369,8 @@ impl Controller {
         }
     }
 
-    /// One evaluation of the law at the state of the last `cs.update` (the
-    /// measured q, q̇), with estimate Θ̂, force integral e_F and the desired
+    /// One evaluation of the law at the state of the last `cs.update` (at
+    /// the measured q, q̇, passed again), with estimate Θ̂, force integral e_F and the desired
     /// values. Writes T, the force f it used, e_f and dΘ̂/dt. Allocation-free.
     #[allow(clippy::too_many_arguments)]
     pub fn compute(
@@ -361,6 +378,8 @@ impl Controller {
         model: &Model,
         data: &mut Data,
         cs: &mut ConstraintSpace,
+        q: &[f64],
+        qd: &[f64],
         theta_hat: &[f64],
         e_int: &[f64],
         des: &Desired<'_>,
@@ -383,16 +402,34 @@ impl Controller {
         };
         match self.cfg.law {
             ControlLaw::Adaptive | ControlLaw::Fixed => {
-                self.model_force(model, data, cs, theta_hat, e_int, des)?;
-                torque_from(cs, &self.force_c, &mut self.tau);
+                // the estimate model: Θ̂ written into its inertias in place
+                for (i, body) in self.est.bodies.iter_mut().enumerate() {
+                    body.inertia = Inertia::from_parameters(
+                        &theta_hat[PARAMS_PER_BODY * i..PARAMS_PER_BODY * (i + 1)],
+                    );
+                }
+                fk_unchecked(model, data, q);
+                self.reference_joint(cs, des);
+                // J_cᵀ Ȳ_c Θ̂ = Y Θ̂ = M̂ q̈_r + Ĉ q̇_r + Ĝ (the reference RNEA of the estimate model)
+                rnea_reference_after_fk(
+                    &self.est,
+                    data,
+                    qd,
+                    &self.qd_r,
+                    &self.qdd_r,
+                    true,
+                    &mut self.tau,
+                );
+                // + J_cᵀ (−K X_s + Ē_f (f_d − s k_f e_F))
+                for i in 0..n {
+                    self.force_c[i] = -self.cfg.k_diag[i] * self.x_s[i];
+                }
+                for j in 0..m {
+                    self.force_c[j] += des.f_d[j] - s * self.cfg.kf * e_int[j];
+                }
+                add_torque_from(cs, &self.force_c, &mut self.tau);
                 if let Some((a, b)) = affine {
                     // B_q = −s k_F M̂ (J_c⁻¹)[:, :m]
-                    for (i, body) in self.est.bodies.iter_mut().enumerate() {
-                        body.inertia = Inertia::from_parameters(
-                            &theta_hat[PARAMS_PER_BODY * i..PARAMS_PER_BODY * (i + 1)],
-                        );
-                    }
-                    // data holds the FK at q from update_regressor (same kinematics)
                     mass_matrix_after_fk(&self.est, data, &mut self.m_hat);
                     let jci = cs.j_c_inv();
                     for j in 0..m {
@@ -405,10 +442,20 @@ impl Controller {
                         }
                     }
                     self.close_loop(a, b)?;
-                    if self.cfg.law == ControlLaw::Adaptive {
-                        // Ȳ_c at the solved Ẍ_r for the adaptation law (F follows T₀ + B_q f)
-                        self.model_force(model, data, cs, theta_hat, e_int, des)?;
+                    // q̈_r at the solved force: Ẍ_r gains Ē_f (−s k_F f)
+                    for i in 0..n {
+                        let mut acc = 0.0;
+                        for j in 0..m {
+                            acc += jci[(i, j)] * self.f[j];
+                        }
+                        self.qdd_r[i] -= s * k_fi * acc;
                     }
+                    for j in 0..m {
+                        self.xdd_r[j] -= s * k_fi * self.f[j];
+                    }
+                }
+                if self.cfg.law == ControlLaw::Adaptive {
+                    regressor_after_fk(model, data, qd, &self.qd_r, &self.qdd_r, &mut self.y);
                 }
                 self.adaptation(cs, theta_hat);
             }
@@ -445,35 +492,37 @@ impl Controller {
         Ok(())
     }
 
-    /// Ẍ_r from self.f, the regressor, F = Ȳ_cΘ̂ − K X_s + Ē_f (f_d − s k_f e_F).
-    fn model_force(
-        &mut self,
-        model: &Model,
-        data: &mut Data,
-        cs: &mut ConstraintSpace,
-        theta_hat: &[f64],
-        e_int: &[f64],
-        des: &Desired<'_>,
-    ) -> Result<()> {
+    /// Ẍ_r's force rows from self.f, then q̇_r = J_c⁻¹ Ẋ_r and
+    /// q̈_r = J_c⁻¹ (Ẍ_r − J̇_c q̇_r).
+    fn reference_joint(&mut self, cs: &ConstraintSpace, des: &Desired<'_>) {
         let (n, m) = (self.n, self.m);
         let s = self.sign();
         for j in 0..m {
             self.xdd_r[j] = -s * self.cfg.k_force_int * (self.f[j] - des.f_d[j]);
         }
-        cs.update_regressor(model, data, &self.xd_r, &self.xdd_r)?;
-        let y = cs.y_c();
-        let p = y.ncols();
+        let jci = cs.j_c_inv();
+        let jcd = cs.j_c_dot();
         for i in 0..n {
-            let mut acc = -self.cfg.k_diag[i] * self.x_s[i];
-            for c in 0..p {
-                acc += y[(i, c)] * theta_hat[c];
+            let mut acc = 0.0;
+            for k in 0..n {
+                acc += jci[(i, k)] * self.xd_r[k];
             }
-            self.force_c[i] = acc;
+            self.qd_r[i] = acc;
         }
-        for j in 0..m {
-            self.force_c[j] += des.f_d[j] - s * self.cfg.kf * e_int[j];
+        for i in 0..n {
+            let mut acc = self.xdd_r[i];
+            for k in 0..n {
+                acc -= jcd[(i, k)] * self.qd_r[k];
+            }
+            self.tmp[i] = acc;
         }
-        Ok(())
+        for i in 0..n {
+            let mut acc = 0.0;
+            for k in 0..n {
+                acc += jci[(i, k)] * self.tmp[k];
+            }
+            self.qdd_r[i] = acc;
+        }
     }
 
     /// With T = T₀ + B_q f (self.tau = T₀): (I − A B_q) f = A T₀ + b; then T.
@@ -518,12 +567,20 @@ impl Controller {
         } else {
             self.cfg.sigma0
         };
-        let y = cs.y_c();
-        for c in 0..y.ncols() {
-            let col = &y.as_slice()[c * self.n..(c + 1) * self.n];
+        // Ȳ_cᵀ X_s = Yᵀ J_c⁻¹ X_s (Ȳ_c = J_c⁻ᵀ Y)
+        let jci = cs.j_c_inv();
+        for i in 0..self.n {
+            let mut acc = 0.0;
+            for k in 0..self.n {
+                acc += jci[(i, k)] * self.x_s[k];
+            }
+            self.tmp[i] = acc;
+        }
+        for c in 0..self.y.ncols() {
+            let col = &self.y.as_slice()[c * self.n..(c + 1) * self.n];
             let mut acc = self.sigma * theta_hat[c];
             for i in 0..self.n {
-                acc += col[i] * self.x_s[i];
+                acc += col[i] * self.tmp[i];
             }
             self.theta_dot[c] = -self.u_inv[c] * acc;
         }
@@ -597,10 +654,6 @@ impl Controller {
     pub fn x_s(&self) -> &[f64] {
         &self.x_s
     }
-    /// The constraint-space force F (before the loop correction B_c f).
-    pub fn force_c(&self) -> &[f64] {
-        &self.force_c
-    }
     /// dΘ̂/dt.
     pub fn theta_dot(&self) -> &[f64] {
         &self.theta_dot
@@ -608,6 +661,19 @@ impl Controller {
     /// σ of (34) at the last compute.
     pub fn sigma(&self) -> f64 {
         self.sigma
+    }
+}
+
+/// T += J_cᵀ F.
+fn add_torque_from(cs: &ConstraintSpace, f: &[f64], tau: &mut [f64]) {
+    let jc = cs.j_c();
+    let n = tau.len();
+    for c in 0..n {
+        let mut s = 0.0;
+        for r in 0..n {
+            s += jc[(r, c)] * f[r];
+        }
+        tau[c] += s;
     }
 }
 

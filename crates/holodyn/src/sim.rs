@@ -302,6 +302,8 @@ struct Work {
     xdd_pd: Vec<f64>,
     f_d: Vec<f64>,
     // sensors
+    q_true: Vec<f64>,
+    qd_true: Vec<f64>,
     q_meas: Vec<f64>,
     qd_meas: Vec<f64>,
     q_off: Vec<f64>,
@@ -339,6 +341,8 @@ impl Work {
     /// cs.update at the true state, the plant's map, and (with joint noise)
     /// the measured constraint space.
     fn update_state(&mut self, q: &[f64], qd: &[f64]) -> Result<()> {
+        self.q_true.copy_from_slice(q);
+        self.qd_true.copy_from_slice(qd);
         self.cs.update(&self.model, &mut self.data, q, qd)?;
         self.plant.update(&self.cs, qd)?;
         if let Some(csm) = self.cs_meas.as_mut() {
@@ -359,9 +363,9 @@ impl Work {
             xdd_pd: &self.xdd_pd,
             f_d: &self.f_d,
         };
-        let cs = match self.cs_meas.as_mut() {
-            Some(c) => c,
-            None => &mut self.cs,
+        let (cs, q, qd) = match self.cs_meas.as_mut() {
+            Some(c) => (c, &self.q_meas, &self.qd_meas),
+            None => (&mut self.cs, &self.q_true, &self.qd_true),
         };
         let (a, b) = self.plant.force_map();
         let closed_rigid = self.contact.is_rigid() && self.plant.in_contact();
@@ -373,6 +377,8 @@ impl Work {
                 &self.model,
                 &mut self.data,
                 cs,
+                q,
+                qd,
                 theta,
                 e_int,
                 &des,
@@ -386,6 +392,8 @@ impl Work {
                 &self.model,
                 &mut self.data,
                 cs,
+                q,
+                qd,
                 theta,
                 e_int,
                 &des,
@@ -526,14 +534,16 @@ impl Work {
             xdd_pd: &self.xdd_pd,
             f_d: &self.f_d,
         };
-        let cs = match self.cs_meas.as_mut() {
-            Some(c) => c,
-            None => &mut self.cs,
+        let (cs, qc, qdc) = match self.cs_meas.as_mut() {
+            Some(c) => (c, &self.q_meas, &self.qd_meas),
+            None => (&mut self.cs, &self.q_true, &self.qd_true),
         };
         self.ctrl.compute(
             &self.model,
             &mut self.data,
             cs,
+            qc,
+            qdc,
             theta,
             e_int,
             &des,
@@ -640,6 +650,8 @@ impl Simulation {
             xd_pd: vec![0.0; n - m],
             xdd_pd: vec![0.0; n - m],
             f_d: vec![0.0; m],
+            q_true: vec![0.0; n],
+            qd_true: vec![0.0; n],
             q_meas: vec![0.0; n],
             qd_meas: vec![0.0; n],
             q_off: vec![0.0; n],
