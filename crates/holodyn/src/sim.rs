@@ -805,10 +805,12 @@ impl Simulation {
                                 }
                             }
                             s => {
+                                // a divergence is found in the state at t_k+1
+                                let time = if s == Status::Diverged { t + dt } else { t };
                                 status = RunStatus {
                                     status: s,
                                     steps: k,
-                                    time: t,
+                                    time,
                                     message: None,
                                 };
                                 break;

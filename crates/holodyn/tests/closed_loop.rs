@@ -387,3 +387,36 @@ fn puma_sphere_theorem_holds() {
     );
     assert!(ep < 0.7 * ep_mid && ep < 2e-2 && ef < 0.2);
 }
+
+/// A unilateral rigid contact opens when the law would have to pull
+/// (f_d < 0 after 0.5 s): the run is flagged LostContact, not stopped, and
+/// the log shows the free flight (f = 0, in_contact false).
+#[test]
+fn unilateral_contact_opens_and_is_flagged() {
+    let model = planar2();
+    let dt = 1e-3;
+    let mut task = planar_task(dt, 1.0);
+    for (k, f) in task.f_d.iter_mut().enumerate() {
+        if k as f64 * dt > 0.5 {
+            *f = -5.0;
+        }
+    }
+    let mut cfg = SimConfig::new(2);
+    cfg.contact = ContactModel::Rigid {
+        alpha: 10.0,
+        beta: 10.0,
+        unilateral: true,
+    };
+    let log = run(&model, wall(), cfg, &task);
+    assert_eq!(log.status.status, Status::LostContact, "{:?}", log.status);
+    assert_eq!(log.len(), task.f_d.len(), "the run goes on to the end");
+    let first_open = log.in_contact.iter().position(|c| !c).unwrap();
+    eprintln!(
+        "contact opened at t = {:.3} s (status time {:.3})",
+        log.t[first_open], log.status.time
+    );
+    assert!(log.t[first_open] > 0.5 && log.t[first_open] < 0.6);
+    assert!(log.in_contact[..first_open].iter().all(|c| *c));
+    assert_eq!(log.f[first_open], 0.0);
+    assert!(log.f[..first_open].iter().all(|f| *f >= 0.0));
+}
