@@ -29,22 +29,24 @@ fn pd_gains(obj: Option<&Bound<'_, PyAny>>) -> PyResult<PdGains> {
     if obj.is_none() {
         return Ok(g);
     }
-    let d = obj
-        .cast::<PyDict>()
-        .map_err(|_| PyValueError::new_err("pd_gains: expected a dict with keys kp_motion, kd_motion, kp_force, ki_force"))?;
+    let d = obj.cast::<PyDict>().map_err(|_| {
+        PyValueError::new_err(
+            "pd_gains: expected a dict with keys kp_motion, kd_motion, kp_force, ki_force",
+        )
+    })?;
     for (k, v) in d.iter() {
         let key: String = k.extract()?;
-        let val: f64 = v.extract().map_err(|_| PyValueError::new_err(format!("pd_gains['{key}']: expected a float")))?;
+        let val: f64 = v
+            .extract()
+            .map_err(|_| PyValueError::new_err(format!("pd_gains['{key}']: expected a float")))?;
         match key.as_str() {
             "kp_motion" => g.kp_motion = val,
             "kd_motion" => g.kd_motion = val,
             "kp_force" => g.kp_force = val,
             "ki_force" => g.ki_force = val,
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "pd_gains: unknown key '{key}' (expected kp_motion, kd_motion, kp_force, ki_force)"
-                )))
-            }
+            _ => return Err(PyValueError::new_err(format!(
+                "pd_gains: unknown key '{key}' (expected kp_motion, kd_motion, kp_force, ki_force)"
+            ))),
         }
     }
     Ok(g)
@@ -114,17 +116,29 @@ impl PySimulation {
         let mode = match mode {
             "continuous" => Mode::Continuous,
             "sampled" => Mode::Sampled,
-            _ => return Err(PyValueError::new_err(format!("mode: expected 'continuous' or 'sampled', got '{mode}'"))),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "mode: expected 'continuous' or 'sampled', got '{mode}'"
+                )))
+            }
         };
         let contact = match contact {
-            "rigid" => ContactModel::Rigid { alpha: baumgarte.0, beta: baumgarte.1, unilateral },
+            "rigid" => ContactModel::Rigid {
+                alpha: baumgarte.0,
+                beta: baumgarte.1,
+                unilateral,
+            },
             "soft" => {
                 if unilateral {
                     return Err(PyValueError::new_err("unilateral: only for contact='rigid' (a soft contact is unilateral by nature)"));
                 }
                 ContactModel::Soft { stiffness, damping }
             }
-            _ => return Err(PyValueError::new_err(format!("contact: expected 'rigid' or 'soft', got '{contact}'"))),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "contact: expected 'rigid' or 'soft', got '{contact}'"
+                )))
+            }
         };
         let mut cc = ControllerConfig::new(n);
         cc.law = law;
@@ -148,9 +162,19 @@ impl PySimulation {
         cfg.mode = mode;
         cfg.dt = dt;
         cfg.control_dt = control_dt;
-        cfg.sensor = SensorConfig { force_noise, force_bias, force_filter_tau, joint_noise, seed };
+        cfg.sensor = SensorConfig {
+            force_noise,
+            force_bias,
+            force_filter_tau,
+            joint_noise,
+            seed,
+        };
         cfg.theta_hat0 = match theta_hat0 {
-            Some(t) if !t.is_none() => Some(vector(t, "theta_hat0", Some(PARAMS_PER_BODY * n))?.as_slice().to_vec()),
+            Some(t) if !t.is_none() => Some(
+                vector(t, "theta_hat0", Some(PARAMS_PER_BODY * n))?
+                    .as_slice()
+                    .to_vec(),
+            ),
             _ => None,
         };
         cfg.log_every = log_every;
@@ -182,7 +206,12 @@ impl PySimulation {
         let xd = matrix(xd_pd, "xd_pd", Some(rows), p)?;
         let xdd = matrix(xdd_pd, "xdd_pd", Some(rows), p)?;
         let fd = matrix(f_d, "f_d", Some(rows), m)?;
-        let traj = Trajectory { x_pd: x.as_slice(), xd_pd: xd.as_slice(), xdd_pd: xdd.as_slice(), f_d: fd.as_slice() };
+        let traj = Trajectory {
+            x_pd: x.as_slice(),
+            xd_pd: xd.as_slice(),
+            xdd_pd: xdd.as_slice(),
+            f_d: fd.as_slice(),
+        };
         let mut log = self.sim.make_log(rows);
         let mut cb_err: Option<PyErr> = None;
         let mut cb = |frac: f64| {
@@ -196,9 +225,16 @@ impl PySimulation {
         };
         let has_cb = progress.is_some();
         let res = if has_cb {
-            self.sim.run(q0.as_slice(), qd0.as_slice(), &traj, &mut log, Some(&mut cb))
+            self.sim.run(
+                q0.as_slice(),
+                qd0.as_slice(),
+                &traj,
+                &mut log,
+                Some(&mut cb),
+            )
         } else {
-            self.sim.run(q0.as_slice(), qd0.as_slice(), &traj, &mut log, None)
+            self.sim
+                .run(q0.as_slice(), qd0.as_slice(), &traj, &mut log, None)
         };
         res.py()?;
         if let Some(e) = cb_err {
@@ -229,7 +265,12 @@ impl PySimulation {
     }
 }
 
-fn log_to_dict<'py>(py: Python<'py>, log: SimLog, n: usize, m: usize) -> PyResult<Bound<'py, PyDict>> {
+fn log_to_dict<'py>(
+    py: Python<'py>,
+    log: SimLog,
+    n: usize,
+    m: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let k = log.len();
     let d = PyDict::new(py);
     let p = n - m;
@@ -250,7 +291,10 @@ fn log_to_dict<'py>(py: Python<'py>, log: SimLog, n: usize, m: usize) -> PyResul
     }
     d.set_item("V", PyArray1::from_vec(py, log.v))?;
     d.set_item("V_dot_pred", PyArray1::from_vec(py, log.v_dot_pred))?;
-    d.set_item("constraint_violation", PyArray1::from_vec(py, log.constraint_violation))?;
+    d.set_item(
+        "constraint_violation",
+        PyArray1::from_vec(py, log.constraint_violation),
+    )?;
     d.set_item("in_contact", PyArray1::from_vec(py, log.in_contact))?;
     let st = &log.status;
     let status = match (st.status, &st.message) {

@@ -11,7 +11,7 @@
 //! dΘ̂/dt = −U⁻¹ (Ȳ_cᵀ X_s + σ(Θ̂) Θ̂),   σ = 0 if ‖Θ̂‖ ≤ Θ₀ else σ₀       (33)(34)
 //! ```
 //!
-//! with Ȳ_c Θ = M_c Ẍ_r + C_c Ẋ_r + G_c ([P3]).
+//! with Ȳ_c Θ = M_c Ẍ_r + C_c Ẋ_r + G_c (\[P3\]).
 //!
 //! # Why V̇ ≤ 0 (rigid contact)
 //!
@@ -23,7 +23,7 @@
 //! ```
 //!
 //! With V = ½ X_sᵀ M_c X_s + ½ k_F ‖e_F‖² + ½ Θ̃ᵀ U Θ̃ (true M_c), skew
-//! Ṁ_c − 2C_c ([P2]) and Ē_fᵀ X_s = x_fs = ẋ_f + k_F e_F:
+//! Ṁ_c − 2C_c (\[P2\]) and Ē_fᵀ X_s = x_fs = ẋ_f + k_F e_F:
 //!
 //! ```text
 //! V̇ = X_sᵀ Ȳ_c Θ̃ − X_sᵀ K X_s − (ẋ_f + k_F e_F)ᵀ (e_f + k_f e_F)
