@@ -481,13 +481,26 @@ impl Controller {
                 self.sigma = 0.0;
             }
         }
+        if let Some(tmax) = self.cfg.tau_max {
+            let mut hit = false;
+            for t in self.tau.iter_mut() {
+                let c = t.clamp(-tmax, tmax);
+                hit |= c != *t;
+                *t = c;
+            }
+            // the force the saturated torque really produces (rigid loop)
+            if let (true, Some((a, b))) = (hit, affine) {
+                for j in 0..m {
+                    let mut acc = b[j];
+                    for k in 0..n {
+                        acc += a[(j, k)] * self.tau[k];
+                    }
+                    self.f[j] = acc;
+                }
+            }
+        }
         for j in 0..m {
             self.e_f[j] = self.f[j] - des.f_d[j];
-        }
-        if let Some(tmax) = self.cfg.tau_max {
-            for t in self.tau.iter_mut() {
-                *t = t.clamp(-tmax, tmax);
-            }
         }
         Ok(())
     }
