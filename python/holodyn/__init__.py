@@ -14,6 +14,7 @@ from ._holodyn import (
     HolodynError,
     Model,
     SingularError,
+    Simulation,
     Surface,
     __version__,
     exciting_trajectory,
@@ -22,6 +23,7 @@ from . import robots, surfaces
 
 __all__ = [
     "Model",
+    "Simulation",
     "robots",
     "surfaces",
     "Surface",

@@ -7,6 +7,7 @@ mod constraint;
 mod convert;
 mod model;
 mod regressor;
+mod sim;
 
 #[pymodule]
 fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -16,6 +17,7 @@ fn _holodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SingularError", py.get_type::<convert::SingularError>())?;
     m.add("ConvergenceError", py.get_type::<convert::ConvergenceError>())?;
     m.add_class::<model::PyModel>()?;
+    m.add_class::<sim::PySimulation>()?;
     m.add_function(wrap_pyfunction!(model::planar, m)?)?;
     m.add_function(wrap_pyfunction!(model::puma560, m)?)?;
     m.add_class::<regressor::PyBaseParameters>()?;

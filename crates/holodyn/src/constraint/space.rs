@@ -36,6 +36,7 @@ enum Stage {
     Empty,
     Kinematics,
     Motion,
+    Plant,
     Dynamics,
 }
 
@@ -69,6 +70,7 @@ pub struct ConstraintSpace {
     m_joint: DMatrix<f64>,
     c_joint: DMatrix<f64>,
     g_joint: Vec<f64>,
+    h_joint: Vec<f64>,
     m_c: DMatrix<f64>,
     c_c: DMatrix<f64>,
     g_c: Vec<f64>,
@@ -148,6 +150,7 @@ impl ConstraintSpace {
             m_joint: sq(),
             c_joint: sq(),
             g_joint: vec![0.0; n],
+            h_joint: vec![0.0; n],
             m_c: sq(),
             c_c: sq(),
             g_c: vec![0.0; n],
@@ -219,17 +222,39 @@ impl ConstraintSpace {
         Ok(())
     }
 
-    /// The full evaluation at (q, q̇): [`ConstraintSpace::update_motion`] plus
-    /// the joint-space M, C, G and M_c, C_c, G_c of (24)/(25).
+    /// What a simulated plant needs at (q, q̇): [`ConstraintSpace::update_motion`]
+    /// plus the joint-space M (CRBA), the bias h = C q̇ + G (one RNEA pass, no
+    /// Coriolis matrix) and M_c = J_c⁻ᵀ M J_c⁻¹ (24). C, G, C_c, G_c are left
+    /// stale. Allocation-free.
+    pub fn update_plant(&mut self, model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<()> {
+        self.update_motion(model, data, q, qd)?;
+        self.stage = Stage::Empty;
+        mass_matrix_after_fk(model, data, &mut self.m_joint);
+        rnea_after_fk(model, data, qd, &self.zeros, true, &mut self.h_joint);
+        // M_c = J_c⁻ᵀ M J_c⁻¹ (symmetrised against rounding)
+        gemm(&mut self.tmp_a, 1.0, &self.m_joint, &self.j_c_inv, 0.0);
+        gemm_tn(&mut self.m_c, &self.j_c_inv, &self.tmp_a);
+        let n = self.n;
+        for i in 0..n {
+            for k in (i + 1)..n {
+                let s = 0.5 * (self.m_c[(i, k)] + self.m_c[(k, i)]);
+                self.m_c[(i, k)] = s;
+                self.m_c[(k, i)] = s;
+            }
+        }
+        self.stage = Stage::Plant;
+        Ok(())
+    }
+
+    /// The full evaluation at (q, q̇): [`ConstraintSpace::update_plant`] plus
+    /// the Christoffel C, G, and C_c, G_c of (24)/(25).
     /// Allocation-free. On error (Euler singularity cos β ≈ 0, J_c near a
     /// kinematic singularity, a surface failing (12)) nothing is left valid.
     pub fn update(&mut self, model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<()> {
-        self.update_motion(model, data, q, qd)?;
+        self.update_plant(model, data, q, qd)?;
         self.stage = Stage::Empty;
-        let n = self.n;
 
-        // joint-space M, C (Christoffel), G
-        mass_matrix_after_fk(model, data, &mut self.m_joint);
+        // joint-space C (Christoffel) and G
         coriolis_matrix_after_fk(model, data, qd, &mut self.c_joint);
         rnea_after_fk(
             model,
@@ -240,16 +265,6 @@ impl ConstraintSpace {
             &mut self.g_joint,
         );
 
-        // M_c = J_c⁻ᵀ M J_c⁻¹ (symmetrised against rounding)
-        gemm(&mut self.tmp_a, 1.0, &self.m_joint, &self.j_c_inv, 0.0);
-        gemm_tn(&mut self.m_c, &self.j_c_inv, &self.tmp_a);
-        for i in 0..n {
-            for k in (i + 1)..n {
-                let s = 0.5 * (self.m_c[(i, k)] + self.m_c[(k, i)]);
-                self.m_c[(i, k)] = s;
-                self.m_c[(k, i)] = s;
-            }
-        }
         // C_c = J_c⁻ᵀ (C − M J_c⁻¹ J̇_c) J_c⁻¹
         gemm(&mut self.tmp_a, 1.0, &self.j_c_inv, &self.j_c_dot, 0.0);
         self.tmp_b.copy_from(&self.c_joint);
@@ -549,6 +564,11 @@ impl ConstraintSpace {
     /// Joint-space G(q) at the last update.
     pub fn joint_gravity(&self) -> &[f64] {
         &self.g_joint
+    }
+    /// The joint-space bias h = C(q, q̇) q̇ + G(q) of the last
+    /// [`ConstraintSpace::update_plant`] or [`ConstraintSpace::update`].
+    pub fn joint_bias(&self) -> &[f64] {
+        &self.h_joint
     }
     /// Ȳ_c (n × 10n), the paper's Y_c of [P3], from the last
     /// [`ConstraintSpace::update_regressor`].
