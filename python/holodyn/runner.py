@@ -1,0 +1,256 @@
+"""The one place where a scenario meets the Rust layer.
+
+Everything that builds a model, a surface, a :class:`holodyn.ConstraintSpace`
+or a :class:`holodyn.Simulation`, or evaluates kinematics for the animation,
+lives here; scenario checking, trajectories, metrics, plots and files are pure
+Python/NumPy and never import the extension. The names used are those of
+``docs/python_api_contract.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Dict, Optional
+
+import numpy as np
+
+from . import scenario as sc
+from .scenario import ScenarioError
+
+#: frames per second of the animation data stored with a run
+ANIM_FPS = 25.0
+
+
+class SetupError(ValueError):
+    """The scenario is well formed but cannot start (unreachable surface, singular start, missing robot data)."""
+
+
+def _hd():
+    import holodyn as hd
+
+    return hd
+
+
+def have_simulation() -> bool:
+    return hasattr(_hd(), "Simulation")
+
+
+def load_robot(spec: str, end_effector: Optional[str] = None, **kw):
+    """A built-in robot by name (puma560, planar2, planar3, ur5, panda), or a URDF file by path."""
+    hd = _hd()
+    r = hd.robots
+    builtin = {
+        "puma560": r.puma560,
+        "planar2": lambda: r.planar(**{**sc.PLANAR_DEFAULTS["planar2"], **kw}),
+        "planar3": lambda: r.planar(**{**sc.PLANAR_DEFAULTS["planar3"], **kw}),
+        "ur5": r.ur5,
+        "panda": r.panda,
+    }
+    if spec in builtin:
+        return builtin[spec]()
+    if spec.endswith(".urdf") or "/" in spec:
+        return hd.Model.from_urdf(spec, end_effector)
+    raise ValueError(f"unknown robot '{spec}': use one of {', '.join(builtin)} or a path to a .urdf file")
+
+
+def build_robot(scn: Dict[str, Any]):
+    """The nominal model (the one the controller believes in, before theta_scale)."""
+    hd = _hd()
+    rb = scn["robot"]
+    g = rb.get("gravity")
+    if "urdf" in rb:
+        kw = {"gravity": g} if g is not None else {}
+        if rb["locked_joints"]:
+            kw["locked_joints"] = rb["locked_joints"]
+        try:
+            return hd.Model.from_urdf(rb["urdf"], rb["end_effector"], **kw)
+        except (hd.HolodynError, ValueError) as e:
+            raise ScenarioError(f"robot.urdf: {e}") from None
+    name = rb["name"]
+    if name in sc.PLANAR_DEFAULTS:
+        return hd.robots.planar(rb["lengths"], rb["masses"], rb["coms"], rb["inertias"], g)
+    try:
+        arm = {"puma560": hd.robots.puma560, "ur5": hd.robots.ur5}[name]()
+    except FileNotFoundError as e:
+        raise SetupError(f"robot.name = {name!r}: {e}") from None
+    return arm.with_gravity(g) if g is not None else arm
+
+
+def build_surface(scn: Dict[str, Any]):
+    s = scn["surface"]
+    S = _hd().surfaces
+    t = s["type"]
+    try:
+        if t == "plane":
+            return S.Plane(s["point"], s["normal"], s["tangent"])
+        if t == "sphere":
+            return S.Sphere(s["center"], s["radius"])
+        if t == "cylinder":
+            return S.Cylinder(s["point"], s["axis"], s["radius"])
+        if t == "edge":
+            return S.Edge(s["point"], s["direction"], s["normal1"], s["normal2"])
+        if t == "line":
+            return S.Line(s["point"], s["normal"], s["task"])
+        return S.Circle(s["center"], s["radius"], s["task"])
+    except ValueError as e:
+        raise ScenarioError(f"surface: {e}") from None
+
+
+def _revalidate_for(scn: Dict[str, Any], arm) -> Dict[str, Any]:
+    """Check the scenario again with the model's dimensions (URDF robots are only known now)."""
+    n = arm.n
+    task = arm.task_space
+    n_task = {"planar_xy": 2, "planar_xy_phi": 3, "spatial": 6}.get(task, 6)
+    if n != n_task:
+        raise ScenarioError(
+            f"robot: the model has {n} joints but its task space {task!r} has dimension {n_task}; the law needs a non-redundant arm"
+        )
+    if scn["_dims"]["joints"] == n:
+        return scn
+    # a URDF robot: the per-joint lengths could not be checked before the model existed
+    ini, g, u = scn["initial"], scn["gains"], scn["uncertainty"]
+    if ini["q_guess"] is not None and len(ini["q_guess"]) != n:
+        raise ScenarioError(f"initial.q_guess: expected {n} numbers for this robot, got {len(ini['q_guess'])}")
+    if isinstance(g["K"], list) and len(g["K"]) != n:
+        raise ScenarioError(f"gains.K: expected a number or {n} numbers, got {len(g['K'])}")
+    if isinstance(g["U"], list) and len(g["U"]) != 10 * n:
+        raise ScenarioError(f"gains.U: expected a number or {10 * n} numbers, got {len(g['U'])}")
+    if isinstance(u["theta_scale"], list) and len(u["theta_scale"]) != n:
+        raise ScenarioError(f"uncertainty.theta_scale: expected a number or {n} numbers (one per body), got {len(u['theta_scale'])}")
+    out = dict(scn)
+    out["_dims"] = {**scn["_dims"], "joints": n}
+    return out
+
+
+def _progress_adapter(cb: Optional[Callable[[float], None]]):
+    if cb is None:
+        return None
+
+    def f(x):
+        cb(float(x))
+
+    return f
+
+
+def setup(scn: Dict[str, Any], surface=None) -> Dict[str, Any]:
+    """Models, surface, the start on the surface and the sampled trajectories.
+
+    ``surface`` overrides the scenario's (e.g. a ``holodyn.surfaces.Custom``).
+    """
+    hd = _hd()
+    arm = build_robot(scn)
+    scn = _revalidate_for(scn, arm)
+    surf = surface if surface is not None else build_surface(scn)
+    if surf.dim != scn["_dims"]["n_task"]:
+        raise ScenarioError(f"surface: dimension {surf.dim} does not match the robot's task dimension {scn['_dims']['n_task']}")
+    pay = scn["uncertainty"]["payload"]
+    plant = arm
+    if pay is not None:
+        plant = arm.with_payload(pay["mass"], pay["com"], pay["inertia"])
+    n = arm.n
+    theta_nom = arm.parameters()
+    scale = np.broadcast_to(np.asarray(scn["uncertainty"]["theta_scale"], float).reshape(-1), (n,))
+    theta_hat0 = theta_nom * np.repeat(scale, 10)
+    m = surf.m
+    x_p0 = sc.full_x_p0(scn)
+    target = np.concatenate([np.zeros(m), x_p0])
+    q_guess = np.zeros(n) if scn["initial"]["q_guess"] is None else np.asarray(scn["initial"]["q_guess"], float)
+    cs = hd.ConstraintSpace(plant, surf)
+    try:
+        q0 = cs.solve_ik(target, q_guess)
+    except hd.SingularError as e:
+        raise SetupError(f"singular start: the constraint Jacobian is singular near initial.q_guess = {list(q_guess)} ({e})") from None
+    except (hd.ConvergenceError, hd.HolodynError) as e:
+        raise SetupError(f"unreachable surface: no joint angles put the end-effector at x_p0 = {list(np.round(x_p0, 6))} on the {scn['surface']['type']} from initial.q_guess ({e})") from None
+    try:
+        cs.update(q0, np.zeros(n))
+        cond = float(cs.cond)
+    except hd.SingularError as e:
+        raise SetupError(f"singular start at q0 = {list(np.round(q0, 4))}: {e}") from None
+    if not np.isfinite(cond) or cond > 1e8:
+        raise SetupError(f"singular start: the constraint Jacobian J_c at q0 = {list(np.round(q0, 4))} has condition number {cond:.3g}")
+    traj = sc.sample(scn)
+    return {"scn": scn, "arm": arm, "plant": plant, "surface": surf, "q0": q0, "cond0": cond,
+            "theta_true": plant.parameters(), "theta_hat0": theta_hat0, "traj": traj}
+
+
+def _sim_kwargs(scn: Dict[str, Any], baseline: Optional[str], theta_hat0, theta_true) -> Dict[str, Any]:
+    g, c, p, s = scn["gains"], scn["controller"], scn["plant"], scn["sensor"]
+    controller = c["type"] if baseline is None else ("fixed" if baseline == "exact" else baseline)
+    kw: Dict[str, Any] = dict(
+        controller=controller,
+        mode=c["mode"],
+        dt=scn["dt"],
+        control_dt=(1.0 / c["control_rate"]) if c["control_rate"] else None,
+        contact=p["contact"],
+        stiffness=p["stiffness"],
+        damping=p["damping"],
+        unilateral=p["unilateral"],
+        baumgarte=tuple(p["baumgarte"]),
+        kp=g["kp"], kF=g["kF"], kf=g["kf"],
+        K=np.asarray(g["K"], float) if isinstance(g["K"], list) else g["K"],
+        U=np.asarray(g["U"], float) if isinstance(g["U"], list) else g["U"],
+        sigma0=g["sigma0"], theta_bound=g["theta_bound"],
+        theta_hat0=np.array(theta_true if baseline == "exact" else theta_hat0),
+        pd_gains=c["pd"] or None,
+        force_noise=s["force_noise"], force_bias=s["force_bias"], force_filter_tau=s["force_filter_tau"],
+        joint_noise=s["joint_noise"], seed=scn["seed"],
+        tau_max=c["tau_max"], tau_rate_max=c["tau_rate_max"], e_F_max=c["e_F_max"],
+        log_every=scn["log_every"],
+    )
+    return kw
+
+
+def link_points(arm, q: np.ndarray) -> np.ndarray:
+    """(K, bodies + 1, 3): each body frame origin, then the end-effector, for every row of q."""
+    out = []
+    for qi in q:
+        poses = np.asarray(arm.body_poses(qi))
+        pts = [P[:3, 3] for P in poses] + [np.asarray(arm.ee_pose(qi))[:3, 3]]
+        out.append(pts)
+    return np.asarray(out)
+
+
+def run(scn: Dict[str, Any], surface=None, baseline: Optional[str] = None,
+        progress: Optional[Callable[[float], None]] = None, prepared: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """Run a validated scenario; returns the Simulation's log dict plus:
+
+    ``theta_true`` (10n,), ``theta_hat0`` (10n,), ``q0`` (n,), ``anim_t`` (F,), ``anim_points`` (F, b+1, 3),
+    and ``meta`` (a dict: n, m, task space, x_p names/units, controller, run time, …).
+    ``baseline`` = "fixed" | "hybrid_pd" | "exact" replaces the controller (exact: fixed at the TRUE Θ).
+    """
+    hd = _hd()
+    if not have_simulation():
+        raise SetupError("this holodyn build has no Simulation yet (the Rust simulation layer is not installed)")
+    st = prepared or setup(scn, surface)
+    scn = st["scn"]
+    tr = st["traj"]
+    kw = _sim_kwargs(scn, baseline, st["theta_hat0"], st["theta_true"])
+    sim = hd.Simulation(st["plant"], st["surface"], **kw)
+    n = st["arm"].n
+    t0 = time.perf_counter()
+    log = sim.run(st["q0"], np.zeros(n), tr["x_pd"], tr["xd_pd"], tr["xdd_pd"], tr["f_d"], progress=_progress_adapter(progress))
+    wall = time.perf_counter() - t0
+    log = dict(log)
+    t = np.asarray(log["t"])
+    stride = max(1, int(round(1.0 / (ANIM_FPS * (t[1] - t[0]))))) if len(t) > 1 else 1
+    idx = np.arange(0, len(t), stride)
+    log["anim_t"] = t[idx]
+    log["anim_points"] = link_points(st["arm"], np.asarray(log["q"])[idx])
+    log["theta_true"] = np.asarray(st["theta_true"])
+    log["theta_hat0"] = np.asarray(kw["theta_hat0"])
+    log["q0"] = np.asarray(st["q0"])
+    k = int(st["surface"].dim - st["surface"].m)
+    if surface is None:
+        names, units = sc.coordinate_info(scn["surface"]["type"], scn["_dims"]["n_task"])
+    else:  # a user surface: its coordinates have no names we know
+        names, units = [f"x_p{i}" for i in range(k)], ["" for _ in range(k)]
+    log["meta"] = {
+        "robot": st["arm"].name, "n": n, "m": int(st["surface"].m), "task_space": st["arm"].task_space,
+        "surface": st["surface"].name, "x_p_names": names, "x_p_units": units,
+        "controller": kw["controller"], "baseline": baseline, "mode": kw["mode"], "contact": kw["contact"],
+        "sigma0": kw["sigma0"], "run_time_s": wall, "cond0": st["cond0"],
+        "body_names": list(st["arm"].body_names),
+    }
+    return log
+
