@@ -1,37 +1,222 @@
 """The `holodyn` command line.
 
+    holodyn run SCENARIO [--out DIR] [--duration T] [--no-plots] [--quiet]
+                              run a shipped scenario (by name) or a TOML file; figures, log.npz, summary.json
+    holodyn list              the shipped scenarios
+    holodyn check SCENARIO    validate a scenario and put the arm on its surface (no simulation)
+    holodyn show DIR          redraw the figures of a run from its log.npz + summary.json
+    holodyn compare SCENARIO [--baseline fixed|hybrid_pd|exact]
+                              the adaptive law against a baseline on the same scenario
     holodyn info ROBOT        model summary (ROBOT: puma560, planar2, planar3, ur5, panda or a URDF path)
+
+Errors are one line `holodyn: error: ...` and exit code 2; a run that ends
+with a status other than "ok" exits with 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from typing import List, Optional
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from . import robots
-from ._holodyn import HolodynError, Model
+from . import output, scenario
+from ._holodyn import HolodynError
 
 
-def load_robot(spec: str, end_effector: Optional[str] = None) -> Model:
-    """A built-in robot by name, or a URDF file by path."""
-    builtin = {
-        "puma560": robots.puma560,
-        "planar2": lambda: robots.planar([1.0, 0.8], [2.0, 1.2]),
-        "planar3": lambda: robots.planar([1.0, 0.8, 0.3], [2.0, 1.2, 0.4]),
-        "ur5": robots.ur5,
-        "panda": robots.panda,
-    }
-    if spec in builtin:
-        return builtin[spec]()
-    if spec.endswith(".urdf") or "/" in spec:
-        return Model.from_urdf(spec, end_effector)
-    raise ValueError(f"unknown robot '{spec}': use one of {', '.join(builtin)} or a path to a .urdf file")
+class Progress:
+    """A pure-Python progress bar on stderr, shown only once a run has taken more than ``delay`` seconds."""
+
+    def __init__(self, label: str, enabled: bool = True, delay: float = 1.0, width: int = 30, stream=None):
+        self.label, self.enabled, self.delay, self.width = label, enabled, delay, width
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, x: float) -> None:
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        if el < self.delay and x < 1.0:
+            return
+        if not self.shown and x >= 1.0:
+            return  # finished before the delay: no bar at all
+        self.shown = True
+        x = min(max(x, 0.0), 1.0)
+        fill = int(round(self.width * x))
+        eta = el * (1 - x) / x if x > 0 else float("nan")
+        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (self.width - fill)}] {100 * x:5.1f}%  {el:5.1f} s  eta {eta:4.1f} s ")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
-def _cmd_info(args: argparse.Namespace) -> int:
+def _fmt(x: Any, unit: str = "") -> str:
+    if isinstance(x, bool):
+        return "yes" if x else "NO"
+    if isinstance(x, (int, float)):
+        return f"{x:.3g}{(' ' + unit) if unit else ''}"
+    return str(x)
+
+
+def _units(log: Dict[str, Any]) -> str:
+    u = sorted(set(x for x in log.get("meta", {}).get("x_p_units", []) if x))
+    return "/".join(u)
+
+
+def summary_rows(s: Dict[str, Any], log: Dict[str, Any]) -> List[tuple]:
+    u = _units(log)
+    v = s["V_non_increasing"]
+    vtxt = f"{_fmt(v)} (max rise {s['V_max_rise']:.2g} J, tol {s['V_tolerance']:.2g} J"
+    vtxt += ", V̇ ≤ 0 is a theorem here)" if s["V_theory_applies"] else ", not guaranteed for this setup)"
+    rows = [
+        ("status", f"{s['status']}" + ("" if s["status"] == "ok" else f" at t = {s['status_time']:.3f} s")),
+        ("tracking error ‖e_p‖ final", _fmt(s["e_p_final"], u)),
+        ("tracking error ‖e_p‖ RMS", _fmt(s["e_p_rms"], u)),
+        ("force error ‖f − f_d‖ final", _fmt(s["e_f_final"], "N")),
+        ("force error ‖f − f_d‖ RMS", _fmt(s["e_f_rms"], "N")),
+        ("max constraint violation", _fmt(s["constraint_violation_max"], "m")),
+        ("V non-increasing", vtxt),
+    ]
+    if "theta_error_final" in s:
+        rows.append(("‖Θ̂ − Θ‖/‖Θ‖ start → end", f"{s['theta_error_initial']:.3g} → {s['theta_error_final']:.3g}"))
+    rows.append(("steps, run time", f"{s['steps']}, {s['run_time_s']:.2f} s"))
+    return rows
+
+
+def print_table(rows: List[tuple], header: Optional[tuple] = None, stream=None) -> None:
+    stream = stream or sys.stdout
+    w = max(len(r[0]) for r in rows + ([header] if header else []))
+    if header:
+        cols = [max(len(str(r[i])) for r in rows + [header]) for i in range(1, len(header))]
+        print(f"  {header[0]:<{w}}  " + "  ".join(f"{h:<{c}}" for h, c in zip(header[1:], cols)), file=stream)
+        for r in rows:
+            print(f"  {r[0]:<{w}}  " + "  ".join(f"{str(x):<{c}}" for x, c in zip(r[1:], cols)), file=stream)
+    else:
+        for r in rows:
+            print(f"  {r[0]:<{w}}  {r[1]}", file=stream)
+
+
+def _load(args) -> Dict[str, Any]:
+    scn = scenario.load(args.scenario)
+    if getattr(args, "duration", None) is not None:
+        scn = scenario.with_duration(scn, args.duration)
+    return scn
+
+
+def _simulate(scn, args, baseline=None, prepared=None):
+    from . import runner
+
+    label = f"{scn['name']}" + (f" ({baseline})" if baseline else "")
+    bar = Progress(label, enabled=not args.quiet)
+    try:
+        log = runner.run(scn, baseline=baseline, progress=bar, prepared=prepared)
+    finally:
+        bar.close()
+    return log
+
+
+def _save_run(log, scn, out_dir: Path, plots: bool) -> Dict[str, Any]:
+    s = output.summarize(log)
+    files: List[str] = []
+    doc = {"scenario": scenario.echo(scn)}
+    if plots:
+        from . import plots as P
+
+        files = P.plot_all(log, doc, out_dir, s)
+    output.save(out_dir, log, scenario.echo(scn), s, files)
+    return s
+
+
+def _cmd_run(args) -> int:
+    from . import runner
+
+    scn = _load(args)
+    out_dir = Path(args.out) if args.out else Path("holodyn-out") / scn["name"]
+    st = runner.setup(scn)
+    log = _simulate(st["scn"], args, prepared=st)
+    s = _save_run(log, st["scn"], out_dir, not args.no_plots)
+    if not args.quiet:
+        print(f"holodyn run {scn['name']}: {scn['description']}")
+        print_table(summary_rows(s, log))
+        print(f"  files in {out_dir}/: " + ", ".join(sorted(p.name for p in out_dir.iterdir())))
+    return 0 if s["status"] == "ok" else 1
+
+
+def _cmd_list(args) -> int:
+    items = scenario.list_shipped()
+    w = max(len(n) for n, _ in items)
+    for n, d in items:
+        print(f"{n:<{w}}  {d}")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from . import runner
+
+    scn = _load(args)
+    st = runner.setup(scn)
+    d = st["scn"]["_dims"]
+    print(f"{scn['name']}: valid; robot {st['arm'].name} (n = {d['joints']}), {scn['surface']['type']} surface (m = {d['m']})")
+    np.set_printoptions(precision=4, suppress=True)
+    print(f"  start on the surface q0 = {st['q0']}, cond(J_c) = {st['cond0']:.3g}")
+    print(f"  {len(st['traj']['t']) - 1} steps of dt = {scn['dt']:g} s")
+    if not runner.have_simulation():
+        print("  (this holodyn build has no Simulation yet: `holodyn run` needs it)")
+    return 0
+
+
+def _cmd_show(args) -> int:
+    d = Path(args.dir)
+    log, doc = output.load(d)
+    from . import plots as P
+
+    s = doc.get("summary") or output.summarize(log)
+    files = P.plot_all(log, doc, d, s)
+    if not args.quiet:
+        name = doc.get("scenario", {}).get("name", d.name)
+        print(f"holodyn show {name}: redrew {', '.join(files)} in {d}/")
+        print_table(summary_rows(s, log))
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from . import runner
+
+    scn = _load(args)
+    out_dir = Path(args.out) if args.out else Path("holodyn-out") / f"{scn['name']}-vs-{args.baseline}"
+    st = runner.setup(scn)
+    scn = st["scn"]
+    labels = {"adaptive": None, args.baseline: args.baseline}
+    if scn["controller"]["type"] != "adaptive":
+        raise scenario.ScenarioError(f"controller.type: compare runs the adaptive law against a baseline; this scenario uses {scn['controller']['type']!r}")
+    logs, sums = {}, {}
+    for lab, base in labels.items():
+        log = _simulate(scn, args, baseline=base, prepared=st)
+        sums[lab] = _save_run(log, scn, out_dir / lab, not args.no_plots)
+        logs[lab] = log
+    if not args.no_plots:
+        from . import plots as P
+
+        P.plot_compare(logs, {"scenario": scenario.echo(scn)}, out_dir)
+    if not args.quiet:
+        print(f"holodyn compare {scn['name']}: adaptive vs {args.baseline}" + (" (fixed law at the TRUE parameters)" if args.baseline == "exact" else ""))
+        a, b = (summary_rows(sums[k], logs[k]) for k in labels)
+        print_table([(ra[0], ra[1], rb[1]) for ra, rb in zip(a, b)], header=("", "adaptive", args.baseline))
+        print(f"  files in {out_dir}/ (compare.png, and one run per subdirectory)")
+    return 0 if all(s["status"] == "ok" for s in sums.values()) else 1
+
+
+def _cmd_info(args) -> int:
+    from .runner import load_robot
+
     arm = load_robot(args.robot, args.end_effector)
     print(arm.summary(), end="")
     q = np.zeros(arm.n) if args.q is None else np.array(args.q, dtype=float)
@@ -45,19 +230,60 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="holodyn", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
+
+    def run_opts(p, out_help):
+        p.add_argument("scenario", help="a shipped scenario name (see `holodyn list`) or a path to a .toml file")
+        p.add_argument("--out", default=None, help=out_help)
+        p.add_argument("--duration", type=float, default=None, help="override the scenario's duration [s]")
+        p.add_argument("--no-plots", action="store_true", help="write log.npz and summary.json only")
+        p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+    p = sub.add_parser("run", help="run a scenario, write figures, log.npz and summary.json")
+    run_opts(p, "output directory (default ./holodyn-out/<scenario>)")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("list", help="the shipped scenarios")
+    p.set_defaults(func=_cmd_list)
+    p = sub.add_parser("check", help="validate a scenario and solve its start on the surface")
+    p.add_argument("scenario")
+    p.set_defaults(func=_cmd_check)
+    p = sub.add_parser("show", help="redraw the figures of a run from DIR/log.npz + DIR/summary.json")
+    p.add_argument("dir")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_show)
+    p = sub.add_parser("compare", help="adaptive law vs a baseline on one scenario")
+    run_opts(p, "output directory (default ./holodyn-out/<scenario>-vs-<baseline>)")
+    p.add_argument("--baseline", choices=["fixed", "hybrid_pd", "exact"], default="fixed",
+                   help="fixed: adaptation off at the wrong Θ̂(0); hybrid_pd: model-free PD/PI; exact: fixed at the true Θ")
+    p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("info", help="model summary, end-effector pose and mass matrix at a pose")
     p.add_argument("robot", help="puma560, planar2, planar3, ur5, panda, or a URDF path")
     p.add_argument("--end-effector", "--ee", default=None, help="end-effector link of a URDF")
     p.add_argument("--q", type=float, nargs="+", default=None, help="joint positions (default: zeros)")
     p.set_defaults(func=_cmd_info)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split("\n")).strip() or type(e).__name__
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except (HolodynError, ValueError, FileNotFoundError) as e:
-        print(f"holodyn: error: {e}", file=sys.stderr)
+    except (HolodynError, ValueError, FileNotFoundError, ImportError, OSError) as e:
+        print(f"holodyn: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("holodyn: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a bug, not a user error: still one line unless asked
+        if os.environ.get("HOLODYN_DEBUG"):
+            raise
+        print(f"holodyn: error: internal error {type(e).__name__}: {_one_line(e)} (set HOLODYN_DEBUG=1 for the traceback)", file=sys.stderr)
         return 2
 
 

@@ -25,10 +25,18 @@ class SetupError(ValueError):
     """The scenario is well formed but cannot start (unreachable surface, singular start, missing robot data)."""
 
 
-def _hd():
+def _hd(*need: str):
     import holodyn as hd
 
+    missing = [x for x in need if not hasattr(hd, x)]
+    if missing:
+        raise SetupError(f"this holodyn build has no {', '.join('holodyn.' + x for x in missing)} yet (the Rust layer behind it is not installed); rebuild with `pip install .`")
     return hd
+
+
+def _v(x) -> str:
+    """A vector for a message: [0.878, -1.67]."""
+    return "[" + ", ".join(f"{float(v):.4g}" for v in np.asarray(x, float).reshape(-1)) + "]"
 
 
 def have_simulation() -> bool:
@@ -78,7 +86,7 @@ def build_robot(scn: Dict[str, Any]):
 
 def build_surface(scn: Dict[str, Any]):
     s = scn["surface"]
-    S = _hd().surfaces
+    S = _hd("surfaces").surfaces
     t = s["type"]
     try:
         if t == "plane":
@@ -137,7 +145,7 @@ def setup(scn: Dict[str, Any], surface=None) -> Dict[str, Any]:
 
     ``surface`` overrides the scenario's (e.g. a ``holodyn.surfaces.Custom``).
     """
-    hd = _hd()
+    hd = _hd("surfaces", "ConstraintSpace")
     arm = build_robot(scn)
     scn = _revalidate_for(scn, arm)
     surf = surface if surface is not None else build_surface(scn)
@@ -159,16 +167,16 @@ def setup(scn: Dict[str, Any], surface=None) -> Dict[str, Any]:
     try:
         q0 = cs.solve_ik(target, q_guess)
     except hd.SingularError as e:
-        raise SetupError(f"singular start: the constraint Jacobian is singular near initial.q_guess = {list(q_guess)} ({e})") from None
+        raise SetupError(f"singular start: the constraint Jacobian is singular near initial.q_guess = {_v(q_guess)} ({e})") from None
     except (hd.ConvergenceError, hd.HolodynError) as e:
-        raise SetupError(f"unreachable surface: no joint angles put the end-effector at x_p0 = {list(np.round(x_p0, 6))} on the {scn['surface']['type']} from initial.q_guess ({e})") from None
+        raise SetupError(f"unreachable surface: no joint angles put the end-effector at x_p0 = {_v(x_p0)} on the {scn['surface']['type']} from initial.q_guess ({e})") from None
     try:
         cs.update(q0, np.zeros(n))
         cond = float(cs.cond)
     except hd.SingularError as e:
-        raise SetupError(f"singular start at q0 = {list(np.round(q0, 4))}: {e}") from None
+        raise SetupError(f"singular start at q0 = {_v(q0)}: {e}") from None
     if not np.isfinite(cond) or cond > 1e8:
-        raise SetupError(f"singular start: the constraint Jacobian J_c at q0 = {list(np.round(q0, 4))} has condition number {cond:.3g}")
+        raise SetupError(f"singular start: the constraint Jacobian J_c at q0 = {_v(q0)} has condition number {cond:.3g}")
     traj = sc.sample(scn)
     return {"scn": scn, "arm": arm, "plant": plant, "surface": surf, "q0": q0, "cond0": cond,
             "theta_true": plant.parameters(), "theta_hat0": theta_hat0, "traj": traj}
@@ -219,9 +227,7 @@ def run(scn: Dict[str, Any], surface=None, baseline: Optional[str] = None,
     and ``meta`` (a dict: n, m, task space, x_p names/units, controller, run time, …).
     ``baseline`` = "fixed" | "hybrid_pd" | "exact" replaces the controller (exact: fixed at the TRUE Θ).
     """
-    hd = _hd()
-    if not have_simulation():
-        raise SetupError("this holodyn build has no Simulation yet (the Rust simulation layer is not installed)")
+    hd = _hd("Simulation")
     st = prepared or setup(scn, surface)
     scn = st["scn"]
     tr = st["traj"]
