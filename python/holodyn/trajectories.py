@@ -85,8 +85,10 @@ def minimum_jerk(t: np.ndarray, waypoints, times) -> Arrays:
 
 def from_samples(t: np.ndarray, t_file: np.ndarray, data: np.ndarray, k: int) -> Arrays:
     """Trajectory read from a file: columns ``t, x₁..x_k`` (derivatives by second-order
-    finite differences of the interpolated samples) or ``t, x, ẋ, ẍ`` (3k + 1 columns, used as given).
-    Times outside the file's range hold the end values."""
+    finite differences on the file's own time grid, then interpolated: differentiating
+    the piecewise-linear interpolant instead would give acceleration spikes at every
+    sample) or ``t, x, ẋ, ẍ`` (3k + 1 columns, used as given). Times outside the
+    file's range hold the end values."""
     cols = data.shape[1]
 
     def interp(block):
@@ -94,11 +96,12 @@ def from_samples(t: np.ndarray, t_file: np.ndarray, data: np.ndarray, k: int) ->
 
     if cols == 3 * k:
         return interp(data[:, :k]), interp(data[:, k : 2 * k]), interp(data[:, 2 * k :])
-    x = interp(data)
-    dt = t[1] - t[0] if len(t) > 1 else 1.0
-    xd = np.gradient(x, dt, axis=0, edge_order=2) if len(t) > 2 else np.zeros_like(x)
-    xdd = np.gradient(xd, dt, axis=0, edge_order=2) if len(t) > 2 else np.zeros_like(x)
-    return x, xd, xdd
+    if len(t_file) < 3:
+        x = interp(data)
+        return x, np.zeros_like(x), np.zeros_like(x)
+    xd = np.gradient(data, t_file, axis=0, edge_order=2)
+    xdd = np.gradient(xd, t_file, axis=0, edge_order=2)
+    return interp(data), interp(xd), interp(xdd)
 
 
 # ---------------------------------------------------------------- force profiles
