@@ -231,16 +231,16 @@ def _draw_surface(a, surf: Dict[str, Any], lim) -> None:
         p, n = np.asarray(surf["point"], float), np.asarray(surf["normal"], float)
         n = n / np.linalg.norm(n)
         tau = np.array([-n[1], n[0]])
-        L = 10.0
+        L = 3.0 * max(1.0, float(np.max(np.abs(np.asarray(lim)))))  # beyond the axes, small enough to draw fast
         a.plot(*np.stack([p - L * tau, p + L * tau]).T, color="0.25", lw=2.5, zorder=1)
         inside = np.stack([p - L * tau, p + L * tau, p + L * tau - L * n, p - L * tau - L * n])
-        a.fill(inside[:, 0], inside[:, 1], color="0.85", hatch="//", ec="0.6", lw=0, zorder=0, label="environment")
+        a.fill(inside[:, 0], inside[:, 1], color="0.82", lw=0, zorder=0, label="environment")
     elif typ == "circle":
         c, r = surf["center"], surf["radius"]
-        a.add_patch(plt.Circle(c, r, color="0.85", ec="0.25", lw=2.5, hatch="//", zorder=0, label="environment"))
+        a.add_patch(plt.Circle(c, r, fc="0.82", ec="0.25", lw=2.5, zorder=0, label="environment"))
 
 
-def animate(log, doc, path: Path, max_frames: int = 200) -> Optional[Path]:
+def animate(log, doc, path: Path, max_frames: int = 100) -> Optional[Path]:
     """A GIF of a planar arm on its surface (None for spatial arms)."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -278,7 +278,7 @@ def animate(log, doc, path: Path, max_frames: int = 200) -> Optional[Path]:
         return arm, trace, txt
 
     anim = FuncAnimation(fig, frame, frames=len(ta), blit=True)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
+    anim.save(str(path), writer=PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
     return path
 
