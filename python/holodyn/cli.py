@@ -1,6 +1,6 @@
 """The `holodyn` command line.
 
-    holodyn run SCENARIO [--out DIR] [--duration T] [--no-plots] [--quiet]
+    holodyn run [SCENARIO] [--out DIR] [--duration T] [--no-plots] [--quiet]
                               run a shipped scenario (by name) or a TOML file; figures, log.npz, summary.json
     holodyn list              the shipped scenarios
     holodyn check SCENARIO    validate a scenario and put the arm on its surface (no simulation)
@@ -235,7 +235,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     def run_opts(p, out_help):
-        p.add_argument("scenario", help="a shipped scenario name (see `holodyn list`) or a path to a .toml file")
+        p.add_argument("scenario", nargs="?", default="wall_2link",
+                       help="a shipped scenario name (see `holodyn list`) or a path to a .toml file (default: wall_2link)")
         p.add_argument("--out", default=None, help=out_help)
         p.add_argument("--duration", type=float, default=None, help="override the scenario's duration [s]")
         p.add_argument("--no-plots", action="store_true", help="write log.npz and summary.json only")

@@ -112,7 +112,15 @@ def save(out_dir: Path, log: Dict[str, Any], scenario_echo: Dict[str, Any], summ
     """Write ``log.npz`` (arrays) and ``summary.json``; returns both paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    arrays = {k: np.asarray(v) for k, v in log.items() if k not in SCALARS and k != "meta"}
+    arrays, extra = {}, {}
+    for k, v in log.items():
+        if k in SCALARS or k == "meta":
+            continue
+        a = np.asarray(v)
+        if a.dtype == object:  # not an array of numbers: keep it readable in the JSON instead
+            extra[k] = v
+        else:
+            arrays[k] = a
     npz = out_dir / "log.npz"
     np.savez_compressed(npz, **arrays)
     doc = {
@@ -120,6 +128,7 @@ def save(out_dir: Path, log: Dict[str, Any], scenario_echo: Dict[str, Any], summ
         "summary": summary,
         "meta": log.get("meta", {}),
         "status": {k: log.get(k) for k in SCALARS},
+        "extra": extra,
         "versions": _versions(),
         "files": sorted(set(["log.npz", "summary.json", *files])),
     }

@@ -53,6 +53,18 @@ def _title(fig, doc: Dict[str, Any], what: str, log: Dict[str, Any]) -> None:
     fig.suptitle(f"{name} ({ctrl}, {meta.get('mode', '')}, {meta.get('contact', '')} contact): {what}{extra}", fontsize=11)
 
 
+def _plain_log_ticks(a, y: np.ndarray) -> None:
+    """On a log axis spanning less than a decade, label ticks 43.2 rather than 4.32×10¹."""
+    y = np.asarray(y, float)
+    y = y[np.isfinite(y) & (y > 0)]
+    if len(y) and y.max() / y.min() < 10:
+        from matplotlib.ticker import FuncFormatter
+
+        fmt = FuncFormatter(lambda v, _: f"{v:.4g}")
+        a.yaxis.set_major_formatter(fmt)
+        a.yaxis.set_minor_formatter(fmt)
+
+
 def _theta_selection(theta: np.ndarray, count: int = 8) -> List[int]:
     """Indices of the parameters that matter most: |Θ_i| turned into a torque-like size at a
     0.3 m lever (m·0.3², m·c·0.3, I·1), zeros skipped."""
@@ -94,8 +106,8 @@ def plot_force(log, doc):
     for j in range(m):
         sfx = f" {j + 1}" if m > 1 else ""
         a = axes[0, j]
-        a.plot(t, fd[:, j], "k--", lw=1.2, label="desired $f_d$")
         a.plot(t, f[:, j], "C0", lw=1.0, label="contact force $f$")
+        a.plot(t, fd[:, j], "k--", lw=1.2, label="desired $f_d$", zorder=3)
         a.set_ylabel(f"normal force{sfx} [N]")
         a.legend(loc="best")
         a.set_title("contact force (positive = pressing into the surface)")
@@ -112,7 +124,7 @@ def plot_force(log, doc):
 def plot_parameters(log, doc):
     t = np.asarray(log["t"])
     hat = np.asarray(log["theta_hat"])
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.6))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 5.4))
     if "theta_true" not in log:
         a.text(0.5, 0.5, "true parameters not in the log", ha="center", transform=a.transAxes)
     else:
@@ -122,7 +134,7 @@ def plot_parameters(log, doc):
         a.axhline(1.0, color="k", ls="--", lw=1, label="true value")
         a.set_ylabel(r"$\hat\Theta_i / \Theta_i$ [-]")
         a.set_title("estimates of the most influential parameters, normalised")
-        a.legend(loc="best", ncol=2)
+        a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=4, fontsize=7)
         err = np.linalg.norm(hat - th[None, :], axis=1) / max(np.linalg.norm(th), 1e-300)
         b.plot(t, err, "C3")
         b.set_ylim(bottom=0)
@@ -140,6 +152,7 @@ def plot_lyapunov(log, doc, summary: Optional[Dict[str, Any]] = None):
     V = np.asarray(log["V"], float)
     fig, (a, b) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     a.semilogy(t, np.maximum(V, 1e-300), "C0")
+    _plain_log_ticks(a, V)
     a.set_ylabel("V [J]")
     ttl = "Lyapunov function $V = ½X_s^T M_c X_s + ½k_F\\|e_F\\|^2 + ½\\tilde\\Theta^T U \\tilde\\Theta$"
     if summary:
@@ -189,12 +202,13 @@ def plot_overview(log, doc):
     ax[0, 0].set_title("tracking error norm")
     f, fd = np.asarray(log["f"]), np.asarray(log["f_d"])
     for j in range(f.shape[1]):
-        ax[0, 1].plot(t, fd[:, j], "k--", lw=1.2, label="$f_d$" if j == 0 else None)
         ax[0, 1].plot(t, f[:, j], lw=1.0, label="$f$" if j == 0 else None)
+        ax[0, 1].plot(t, fd[:, j], "k--", lw=1.2, label="$f_d$" if j == 0 else None, zorder=3)
     ax[0, 1].set_ylabel("normal force [N]")
     ax[0, 1].set_title("contact force")
     ax[0, 1].legend(loc="best")
     ax[0, 2].semilogy(t, np.maximum(np.asarray(log["V"], float), 1e-300), "C0")
+    _plain_log_ticks(ax[0, 2], np.asarray(log["V"], float))
     ax[0, 2].set_ylabel("V [J]")
     ax[0, 2].set_title("Lyapunov function")
     if "theta_true" in log:
@@ -253,6 +267,9 @@ def animate(log, doc, path: Path, max_frames: int = 100) -> Optional[Path]:
     pts, ta = pts[::step], ta[::step]
     fps = max(1.0, 1.0 / (ta[1] - ta[0])) if len(ta) > 1 else 10.0
     allp = pts.reshape(-1, 2)
+    if surf.get("type") == "circle":  # show the whole disc the arm presses on
+        c, r = np.asarray(surf["center"], float), float(surf["radius"])
+        allp = np.vstack([allp, c - r, c + r])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     span = max(float(np.max(hi - lo)), 0.5)
     mid = 0.5 * (lo + hi)
