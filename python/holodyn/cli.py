@@ -19,6 +19,7 @@ import argparse
 import os
 import sys
 import time
+import unicodedata
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
@@ -73,9 +74,8 @@ def _units(log: Dict[str, Any]) -> str:
 
 def summary_rows(s: Dict[str, Any], log: Dict[str, Any]) -> List[tuple]:
     u = _units(log)
-    v = s["V_non_increasing"]
-    vtxt = f"{_fmt(v)} (max rise {s['V_max_rise']:.2g} J, tol {s['V_tolerance']:.2g} J"
-    vtxt += ", V̇ ≤ 0 is a theorem here)" if s["V_theory_applies"] else ", not guaranteed for this setup)"
+    vtxt = f"{_fmt(s['V_non_increasing'])} (max rise {s['V_max_rise']:.2g} J, tol {s['V_tolerance']:.2g} J)"
+    theory = "yes (rigid, continuous, σ₀ = 0)" if s["V_theory_applies"] else "no (soft, sampled, σ-mod or non-adaptive)"
     rows = [
         ("status", f"{s['status']}" + ("" if s["status"] == "ok" else f" at t = {s['status_time']:.3f} s")),
         ("tracking error ‖e_p‖ final", _fmt(s["e_p_final"], u)),
@@ -84,6 +84,7 @@ def summary_rows(s: Dict[str, Any], log: Dict[str, Any]) -> List[tuple]:
         ("force error ‖f − f_d‖ RMS", _fmt(s["e_f_rms"], "N")),
         ("max constraint violation", _fmt(s["constraint_violation_max"], "m")),
         ("V non-increasing", vtxt),
+        ("V̇ ≤ 0 guaranteed by theory", theory),
     ]
     if "theta_error_final" in s:
         rows.append(("‖Θ̂ − Θ‖/‖Θ‖ start → end", f"{s['theta_error_initial']:.3g} → {s['theta_error_final']:.3g}"))
@@ -91,17 +92,22 @@ def summary_rows(s: Dict[str, Any], log: Dict[str, Any]) -> List[tuple]:
     return rows
 
 
+def _width(text: str) -> int:
+    """Display width: combining accents (the dot of V̇, the hat of Θ̂) take no column."""
+    return sum(0 if unicodedata.combining(c) else 1 for c in text)
+
+
+def _pad(text: str, width: int) -> str:
+    return text + " " * max(0, width - _width(text))
+
+
 def print_table(rows: List[tuple], header: Optional[tuple] = None, stream=None) -> None:
     stream = stream or sys.stdout
-    w = max(len(r[0]) for r in rows + ([header] if header else []))
-    if header:
-        cols = [max(len(str(r[i])) for r in rows + [header]) for i in range(1, len(header))]
-        print(f"  {header[0]:<{w}}  " + "  ".join(f"{h:<{c}}" for h, c in zip(header[1:], cols)), file=stream)
-        for r in rows:
-            print(f"  {r[0]:<{w}}  " + "  ".join(f"{str(x):<{c}}" for x, c in zip(r[1:], cols)), file=stream)
-    else:
-        for r in rows:
-            print(f"  {r[0]:<{w}}  {r[1]}", file=stream)
+    allrows = rows + ([header] if header else [])
+    cols = [max(_width(str(r[i])) for r in allrows) for i in range(len(allrows[0]))]
+    for r in ([header] if header else []) + rows:
+        cells = [_pad(str(x), c) for x, c in zip(r, cols)]
+        print(("  " + "  ".join(cells)).rstrip(), file=stream)
 
 
 def _load(args) -> Dict[str, Any]:
@@ -115,7 +121,7 @@ def _simulate(scn, args, baseline=None, prepared=None):
     from . import runner
 
     label = f"{scn['name']}" + (f" ({baseline})" if baseline else "")
-    bar = Progress(label, enabled=not args.quiet)
+    bar = Progress(label, enabled=not args.quiet and sys.stderr.isatty())  # no \r noise in logs and pipes
     try:
         log = runner.run(scn, baseline=baseline, progress=bar, prepared=prepared)
     finally:
