@@ -277,3 +277,28 @@ def test_compare_adaptive_against_exact(tmp_path):
     assert (tmp_path / "compare.png").read_bytes()[:8] == PNG
     for sub in ("adaptive", "exact"):
         assert (tmp_path / sub / "summary.json").is_file()
+
+
+@pytest.mark.needs_constraint
+def test_missing_example_robot_data_is_one_line_with_the_fix(monkeypatch, capsys):
+    def missing():
+        raise FileNotFoundError("example-robot-data is not installed: `pip install example-robot-data` provides the UR5 and Panda URDFs")
+
+    monkeypatch.setattr(hd.robots, "ur5", missing)
+    rc = cli.main(["check", "ur5_plane_grind"])
+    err = capsys.readouterr().err
+    assert_one_line_error(rc, err, "pip install example-robot-data")
+
+
+@pytest.mark.needs_constraint
+def test_payload_is_in_the_plant_only():
+    from holodyn import runner
+
+    try:
+        st = runner.setup(scenario.load("ur5_plane_grind"))
+    except runner.SetupError as e:
+        pytest.skip(str(e))
+    nominal = st["arm"].parameters()
+    last = 10 * (st["arm"].n - 1)
+    assert st["theta_true"][last] - nominal[last] == pytest.approx(1.5)  # the 1.5 kg grinder
+    np.testing.assert_allclose(st["theta_hat0"], 0.5 * nominal)  # the controller neither knows it nor the true Θ
