@@ -106,13 +106,6 @@ def test_info_still_works():
     assert rc == 0 and "planar2" in out and "mass matrix" in out
 
 
-@pytest.mark.skipif(hasattr(hd, "Simulation"), reason="only meaningful while the Simulation has not landed")
-def test_run_without_simulation_says_so_in_one_line():
-    rc, out, err = holodyn("run", "wall_2link", "--duration", "0.1")
-    assert_one_line_error(rc, err)
-    assert "Simulation" in err or "surfaces" in err or "ConstraintSpace" in err
-
-
 @pytest.mark.needs_constraint
 def test_unreachable_surface_and_singular_start(tmp_path):
     f = tmp_path / "far.toml"

@@ -406,4 +406,62 @@ class ConstraintSpace:
         """1-norm condition number of J_c."""
 
 # ------------------------------------------------------------ simulation
-# (reserved: the Simulation binding appends its stubs here)
+
+class Simulation:
+    """A closed-loop simulation of the plant (true parameters) on a surface under
+    the hybrid adaptive law (26)–(34) or a baseline, integrated in Rust with RK4
+    at a fixed step. See docs/python_api_contract.md for every argument."""
+
+    def __init__(
+        self,
+        plant: Model,
+        surface: Surface,
+        *,
+        controller: str = "adaptive",
+        mode: str = "continuous",
+        dt: float = 1e-3,
+        control_dt: Optional[float] = None,
+        contact: str = "rigid",
+        stiffness: float = 1e4,
+        damping: float = 0.0,
+        unilateral: bool = False,
+        baumgarte: Tuple[float, float] = (10.0, 10.0),
+        kp: float = 5.0,
+        kF: float = 1.0,
+        kf: float = 5.0,
+        K: Optional[Union[float, ArrayLike]] = None,
+        U: Optional[Union[float, ArrayLike]] = None,
+        sigma0: float = 0.0,
+        theta_bound: float = ...,
+        theta_hat0: Optional[ArrayLike] = None,
+        pd_gains: Optional[Dict[str, float]] = None,
+        force_noise: float = 0.0,
+        force_bias: float = 0.0,
+        force_filter_tau: float = 0.0,
+        joint_noise: float = 0.0,
+        seed: int = 0,
+        tau_max: Optional[float] = None,
+        tau_rate_max: Optional[float] = None,
+        e_F_max: Optional[float] = None,
+        log_every: int = 1,
+    ) -> None: ...
+    def run(
+        self,
+        q0: ArrayLike,
+        qd0: ArrayLike,
+        x_pd: ArrayLike,
+        xd_pd: ArrayLike,
+        xdd_pd: ArrayLike,
+        f_d: ArrayLike,
+        progress: Optional[Callable[[float], Any]] = None,
+    ) -> Dict[str, Any]:
+        """Runs N−1 steps for trajectories sampled at dt ((N, n−m) and (N, m));
+        returns the log: t, q, qd, tau, x_c, x_pd, e_p, f, f_d, e_F, theta_hat,
+        V, V_dot_pred, constraint_violation, in_contact, status, status_time,
+        steps, message."""
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+    @property
+    def m(self) -> int:
+        """Number of force-controlled coordinates."""
