@@ -23,8 +23,7 @@ fn bench(c: &mut Criterion) {
     let mut data = Data::new(&model);
     holodyn::kinematics::forward_kinematics(&model, &mut data, &q0).unwrap();
     let e = data.ee.pos;
-    let sphere: Arc<dyn Surface> =
-        Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
+    let sphere: Arc<dyn Surface> = Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
     let q = project_onto_surface(&model, sphere.clone(), &q0, IkOptions::default())
         .unwrap()
         .q;
@@ -90,8 +89,7 @@ fn bench(c: &mut Criterion) {
     let tau = ctrl.tau().to_vec();
     g.bench_function("plant_step", |b| {
         b.iter(|| {
-            cs.update(&model, &mut data, black_box(&q), black_box(&qd))
-                .unwrap();
+            cs.update(&model, &mut data, black_box(&q), black_box(&qd)).unwrap();
             plant.update(&cs, &qd).unwrap();
             plant.force(black_box(&tau), &mut f);
             plant.acceleration(&cs, &tau, &f, &mut qdd);

@@ -23,20 +23,20 @@ fn bench(c: &mut Criterion) {
 fn bench_robot(c: &mut Criterion, name: &str, model: &holodyn::Model) {
     let model = model.clone();
     // a well-conditioned pose of each arm, away from the workspace boundary
-    let q0 = if name == "ur5" { [0.3, -1.2, 1.5, -1.9, -1.4, 0.2] } else { [0.3, -0.6, 0.4, 0.5, 0.8, -0.3] };
+    let q0 = if name == "ur5" {
+        [0.3, -1.2, 1.5, -1.9, -1.4, 0.2]
+    } else {
+        [0.3, -0.6, 0.4, 0.5, 0.8, -0.3]
+    };
     let mut data = Data::new(&model);
     holodyn::kinematics::forward_kinematics(&model, &mut data, &q0).unwrap();
     let e = data.ee.pos;
-    let sphere: Arc<dyn Surface> =
-        Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.3).unwrap());
+    let sphere: Arc<dyn Surface> = Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.3).unwrap());
     let q = project_onto_surface(&model, sphere.clone(), &q0, IkOptions::default())
         .unwrap()
         .q;
     let qd = [0.3, -0.2, 0.1, 0.4, -0.5, 0.2];
-    let (xd_r, xdd_r) = (
-        [0.0, 0.1, -0.1, 0.05, 0.0, 0.02],
-        [0.5, -0.2, 0.1, 0.0, 0.3, -0.1],
-    );
+    let (xd_r, xdd_r) = ([0.0, 0.1, -0.1, 0.05, 0.0, 0.02], [0.5, -0.2, 0.1, 0.0, 0.3, -0.1]);
     let mut cs = ConstraintSpace::new(&model, sphere).unwrap();
     cs.update(&model, &mut data, &q, &qd).unwrap();
 
@@ -56,10 +56,7 @@ fn bench_robot(c: &mut Criterion, name: &str, model: &holodyn::Model) {
         })
     });
     g.bench_function("update", |b| {
-        b.iter(|| {
-            cs.update(&model, &mut data, black_box(&q), black_box(&qd))
-                .unwrap()
-        })
+        b.iter(|| cs.update(&model, &mut data, black_box(&q), black_box(&qd)).unwrap())
     });
     g.bench_function("update_regressor", |b| {
         b.iter(|| {
@@ -69,8 +66,7 @@ fn bench_robot(c: &mut Criterion, name: &str, model: &holodyn::Model) {
     });
     g.bench_function("update+regressor", |b| {
         b.iter(|| {
-            cs.update(&model, &mut data, black_box(&q), black_box(&qd))
-                .unwrap();
+            cs.update(&model, &mut data, black_box(&q), black_box(&qd)).unwrap();
             cs.update_regressor(&model, &mut data, black_box(&xd_r), black_box(&xdd_r))
                 .unwrap()
         })

@@ -70,10 +70,7 @@ fn bench_model(c: &mut Criterion, model: &Model) {
     c.bench_function(&format!("regressor/{}", model.name), |b| {
         b.iter(|| {
             k = (k + 1) % STATES;
-            regressor(
-                model, &mut data, &qs[k], &qds[k], &qd_rs[k], &qdd_rs[k], &mut y,
-            )
-            .unwrap();
+            regressor(model, &mut data, &qs[k], &qds[k], &qd_rs[k], &qdd_rs[k], &mut y).unwrap();
             black_box(&y);
         })
     });

@@ -23,16 +23,27 @@ pub fn bench_robots() -> Vec<(&'static str, Model)> {
     let mut v = Vec::new();
     match robots_dir() {
         Some(d) => {
-            let ur5 = UrdfOptions { end_effector: Some("tool0".into()), ..Default::default() };
-            v.push(("ur5", from_urdf_file(&d.join("ur_description/urdf/ur5_robot.urdf").to_string_lossy(), &ur5).unwrap()));
+            let ur5 = UrdfOptions {
+                end_effector: Some("tool0".into()),
+                ..Default::default()
+            };
+            v.push((
+                "ur5",
+                from_urdf_file(&d.join("ur_description/urdf/ur5_robot.urdf").to_string_lossy(), &ur5).unwrap(),
+            ));
             let panda = UrdfOptions {
                 end_effector: Some("panda_hand_tcp".into()),
                 locked_joints: vec![("panda_finger_joint1".into(), 0.0), ("panda_finger_joint2".into(), 0.0)],
                 ..Default::default()
             };
-            v.push(("panda", from_urdf_file(&d.join("panda_description/urdf/panda.urdf").to_string_lossy(), &panda).unwrap()));
+            v.push((
+                "panda",
+                from_urdf_file(&d.join("panda_description/urdf/panda.urdf").to_string_lossy(), &panda).unwrap(),
+            ));
         }
-        None => eprintln!("note: example-robot-data not found (set EXAMPLE_ROBOT_DATA_DIR); benchmarking the PUMA 560 only"),
+        None => {
+            eprintln!("note: example-robot-data not found (set EXAMPLE_ROBOT_DATA_DIR); benchmarking the PUMA 560 only")
+        }
     }
     v.push(("puma560", holodyn::robots::puma560()));
     v

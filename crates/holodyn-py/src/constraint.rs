@@ -109,11 +109,7 @@ impl PySurface {
     }
     /// A cylinder (axis through `point`) touched from outside.
     #[staticmethod]
-    fn cylinder(
-        point: &Bound<'_, PyAny>,
-        axis: &Bound<'_, PyAny>,
-        radius: f64,
-    ) -> PyResult<PySurface> {
+    fn cylinder(point: &Bound<'_, PyAny>, axis: &Bound<'_, PyAny>, radius: f64) -> PyResult<PySurface> {
         Ok(PySurface::wrap(
             hc::Cylinder::new(arr::<3>(point, "point")?, arr::<3>(axis, "axis")?, radius).py()?,
         ))
@@ -142,11 +138,7 @@ impl PySurface {
     /// A straight planar wall through `point` with outward `normal`.
     #[staticmethod]
     #[pyo3(signature = (point, normal, task="planar_xy"))]
-    fn line(
-        point: &Bound<'_, PyAny>,
-        normal: &Bound<'_, PyAny>,
-        task: &str,
-    ) -> PyResult<PySurface> {
+    fn line(point: &Bound<'_, PyAny>, normal: &Bound<'_, PyAny>, task: &str) -> PyResult<PySurface> {
         let t = task_from_str(task)?;
         Ok(PySurface::wrap(
             hc::PlanarLine::new(arr::<2>(point, "point")?, arr::<2>(normal, "normal")?, t).py()?,
@@ -175,15 +167,9 @@ impl PySurface {
         name: &str,
         angles: Vec<usize>,
     ) -> PyResult<PySurface> {
-        for (f, what) in [
-            (&phi, "phi"),
-            (&jacobian, "jacobian"),
-            (&jacobian_dot, "jacobian_dot"),
-        ] {
+        for (f, what) in [(&phi, "phi"), (&jacobian, "jacobian"), (&jacobian_dot, "jacobian_dot")] {
             if !f.is_callable() {
-                return Err(HolodynError::new_err(format!(
-                    "{what}: expected a callable"
-                )));
+                return Err(HolodynError::new_err(format!("{what}: expected a callable")));
             }
         }
         let (phi, jac, jac_dot): (Py<PyAny>, Py<PyAny>, Py<PyAny>) =
@@ -208,19 +194,18 @@ impl PySurface {
             })
             .map_err(|e| callback_error(&n2, "jacobian(p)", e))
         });
-        let jac_dot_fn: hc::JacDotFn =
-            Box::new(move |p: &[f64], pd: &[f64], j: &mut DMatrix<f64>| {
-                Python::attach(|py| {
-                    let n = p.len();
-                    let r = jac_dot
-                        .bind(py)
-                        .call1((PyArray1::from_slice(py, p), PyArray1::from_slice(py, pd)))?;
-                    let a = matrix(&r, "jacobian_dot(p, p_dot)", Some(n), n)?;
-                    copy_rows(a.as_slice(), n, j);
-                    Ok(())
-                })
-                .map_err(|e| callback_error(&n3, "jacobian_dot(p, p_dot)", e))
-            });
+        let jac_dot_fn: hc::JacDotFn = Box::new(move |p: &[f64], pd: &[f64], j: &mut DMatrix<f64>| {
+            Python::attach(|py| {
+                let n = p.len();
+                let r = jac_dot
+                    .bind(py)
+                    .call1((PyArray1::from_slice(py, p), PyArray1::from_slice(py, pd)))?;
+                let a = matrix(&r, "jacobian_dot(p, p_dot)", Some(n), n)?;
+                copy_rows(a.as_slice(), n, j);
+                Ok(())
+            })
+            .map_err(|e| callback_error(&n3, "jacobian_dot(p, p_dot)", e))
+        });
         let s = FnSurface::new(name, dim, m, phi_fn, jac_fn, jac_dot_fn)
             .and_then(|s| s.with_angles(&angles))
             .py()?;
@@ -270,9 +255,7 @@ impl PySurface {
         let n = self.inner.dim();
         let (p, pd) = (vector(p, "p", Some(n))?, vector(p_dot, "p_dot", Some(n))?);
         let mut j = DMatrix::zeros(n, n);
-        run(py, || {
-            self.inner.eval_dot(p.as_slice(), pd.as_slice(), &mut j)
-        })?;
+        run(py, || self.inner.eval_dot(p.as_slice(), pd.as_slice(), &mut j))?;
         Ok(array2(py, &j))
     }
     /// The largest relative residual of (12) J_p J_fᵀ = 0 at p; raises
@@ -314,11 +297,7 @@ macro_rules! ready {
 }
 
 fn ik_options(max_iter: usize, tol: f64, damping: f64) -> IkOptions {
-    IkOptions {
-        max_iter,
-        tol,
-        damping,
-    }
+    IkOptions { max_iter, tol, damping }
 }
 
 #[pymethods]
@@ -337,18 +316,12 @@ impl PyConstraintSpace {
     }
 
     /// Evaluates everything at (q, q̇): X_c, Ẋ_c, J_c, J̇_c, M_c, C_c, G_c, ….
-    fn update(
-        &mut self,
-        py: Python<'_>,
-        q: &Bound<'_, PyAny>,
-        qd: &Bound<'_, PyAny>,
-    ) -> PyResult<()> {
+    fn update(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = Some(self.cs.n());
         let (q, qd) = (vector(q, "q", n)?, vector(qd, "qd", n)?);
         self.ready = false;
         run(py, || {
-            self.cs
-                .update(&self.model, &mut self.data, q.as_slice(), qd.as_slice())
+            self.cs.update(&self.model, &mut self.data, q.as_slice(), qd.as_slice())
         })?;
         self.ready = true;
         Ok(())
@@ -368,12 +341,8 @@ impl PyConstraintSpace {
         let (xd_r, xdd_r) = (vector(xd_r, "xd_r", n)?, vector(xdd_r, "xdd_r", n)?);
         self.update(py, q, qd)?;
         let y = run(py, || {
-            self.cs.regressor(
-                &self.model,
-                &mut self.data,
-                xd_r.as_slice(),
-                xdd_r.as_slice(),
-            )
+            self.cs
+                .regressor(&self.model, &mut self.data, xd_r.as_slice(), xdd_r.as_slice())
         })?;
         Ok(array2(py, &y))
     }
@@ -387,14 +356,9 @@ impl PyConstraintSpace {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "reference_force");
         let n = self.cs.n();
-        let (a, b) = (
-            vector(xd_r, "xd_r", Some(n))?,
-            vector(xdd_r, "xdd_r", Some(n))?,
-        );
+        let (a, b) = (vector(xd_r, "xd_r", Some(n))?, vector(xdd_r, "xdd_r", Some(n))?);
         let mut out = vec![0.0; n];
-        self.cs
-            .reference_force(a.as_slice(), b.as_slice(), &mut out)
-            .py()?;
+        self.cs.reference_force(a.as_slice(), b.as_slice(), &mut out).py()?;
         Ok(array1(py, &out))
     }
 
@@ -407,10 +371,7 @@ impl PyConstraintSpace {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "force_from_torque");
         let t = vector(tau, "tau", Some(self.cs.n()))?;
-        Ok(array1(
-            py,
-            &self.cs.force_from_torque_vec(t.as_slice()).py()?,
-        ))
+        Ok(array1(py, &self.cs.force_from_torque_vec(t.as_slice()).py()?))
     }
 
     /// T = J_cᵀ F at the last update.
@@ -422,18 +383,11 @@ impl PyConstraintSpace {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "torque_from_force");
         let f = vector(force, "F", Some(self.cs.n()))?;
-        Ok(array1(
-            py,
-            &self.cs.torque_from_force_vec(f.as_slice()).py()?,
-        ))
+        Ok(array1(py, &self.cs.torque_from_force_vec(f.as_slice()).py()?))
     }
 
     /// q̇ = J_c⁻¹ Ẋ_c at the last update.
-    fn joint_velocity<'py>(
-        &self,
-        py: Python<'py>,
-        xd: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn joint_velocity<'py>(&self, py: Python<'py>, xd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         ready!(self, "joint_velocity");
         let n = self.cs.n();
         let x = vector(xd, "xd", Some(n))?;

@@ -6,9 +6,24 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArray
 use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
 
-pyo3::create_exception!(_holodyn, HolodynError, PyValueError, "Base class of holodyn's errors (a ValueError).");
-pyo3::create_exception!(_holodyn, SingularError, HolodynError, "A matrix that must be inverted is singular or too badly conditioned.");
-pyo3::create_exception!(_holodyn, ConvergenceError, HolodynError, "An iterative solver did not converge.");
+pyo3::create_exception!(
+    _holodyn,
+    HolodynError,
+    PyValueError,
+    "Base class of holodyn's errors (a ValueError)."
+);
+pyo3::create_exception!(
+    _holodyn,
+    SingularError,
+    HolodynError,
+    "A matrix that must be inverted is singular or too badly conditioned."
+);
+pyo3::create_exception!(
+    _holodyn,
+    ConvergenceError,
+    HolodynError,
+    "An iterative solver did not converge."
+);
 
 /// Maps a core error to the Python exception a user expects.
 pub fn to_py(e: holodyn::Error) -> PyErr {
@@ -33,7 +48,9 @@ impl<T> IntoPy<T> for holodyn::Result<T> {
 }
 
 fn shape_of(obj: &Bound<'_, PyAny>) -> String {
-    obj.getattr("shape").and_then(|s| s.str().map(|s| s.to_string())).unwrap_or_else(|_| "?".into())
+    obj.getattr("shape")
+        .and_then(|s| s.str().map(|s| s.to_string()))
+        .unwrap_or_else(|_| "?".into())
 }
 
 /// A read-only float64 vector argument: a contiguous float64 array is read in
@@ -78,7 +95,10 @@ pub fn vector<'py>(obj: &Bound<'py, PyAny>, name: &str, n: Option<usize>) -> PyR
             Ok(a) => Vector::Owned(a.to_vec().map_err(|e| PyValueError::new_err(e.to_string()))?),
             Err(_) => {
                 let want = n.map(|n| format!("({n},)")).unwrap_or_else(|| "(k,)".into());
-                return Err(HolodynError::new_err(format!("{name}: expected shape {want}, got {}", shape_of(&arr))));
+                return Err(HolodynError::new_err(format!(
+                    "{name}: expected shape {want}, got {}",
+                    shape_of(&arr)
+                )));
             }
         }
     };
@@ -107,13 +127,19 @@ pub fn matrix<'py>(obj: &Bound<'py, PyAny>, name: &str, rows: Option<usize>, col
         Ok(a) if a.is_c_contiguous() => a.clone().into_any(),
         _ => asarray(obj, name)?,
     };
-    let want = format!("({}, {cols})", rows.map(|r| r.to_string()).unwrap_or_else(|| "N".into()));
+    let want = format!(
+        "({}, {cols})",
+        rows.map(|r| r.to_string()).unwrap_or_else(|| "N".into())
+    );
     let a = arr
         .cast::<PyArray2<f64>>()
         .map_err(|_| HolodynError::new_err(format!("{name}: expected shape {want}, got {}", shape_of(&arr))))?;
     let shape = a.shape();
     if shape[1] != cols || rows.is_some_and(|r| r != shape[0]) {
-        return Err(HolodynError::new_err(format!("{name}: expected shape {want}, got ({}, {})", shape[0], shape[1])));
+        return Err(HolodynError::new_err(format!(
+            "{name}: expected shape {want}, got ({}, {})",
+            shape[0], shape[1]
+        )));
     }
     let m = Matrix(a.readonly());
     holodyn::error::check_finite(name, m.as_slice()).py()?;
@@ -142,6 +168,11 @@ pub fn array2<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64
 }
 
 /// A new row-major 2-D NumPy array from a row-major buffer.
-pub fn array2_rows<'py>(py: Python<'py>, data: Vec<f64>, rows: usize, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+pub fn array2_rows<'py>(
+    py: Python<'py>,
+    data: Vec<f64>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     PyArray1::from_vec(py, data).reshape([rows, cols])
 }

@@ -182,12 +182,19 @@ impl PyModel {
     }
     /// A copy of the model with another tool frame (4×4, in the last body's frame).
     fn with_tool(&self, tool: &Bound<'_, PyAny>) -> PyResult<PyModel> {
-        Ok(PyModel::wrap(self.model.with_tool(transform_from_py(tool, "tool")?).py()?))
+        Ok(PyModel::wrap(
+            self.model.with_tool(transform_from_py(tool, "tool")?).py()?,
+        ))
     }
     /// A copy with a rigid payload on the tool: mass, centre of mass in the
     /// tool frame, 3×3 inertia about the centre of mass.
     #[pyo3(signature = (mass, com=None, inertia=None))]
-    fn with_payload(&self, mass: f64, com: Option<&Bound<'_, PyAny>>, inertia: Option<&Bound<'_, PyAny>>) -> PyResult<PyModel> {
+    fn with_payload(
+        &self,
+        mass: f64,
+        com: Option<&Bound<'_, PyAny>>,
+        inertia: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyModel> {
         let c = match com {
             Some(c) => vec3(c, "com")?,
             None => holodyn::spatial::Vec3::zeros(),
@@ -211,7 +218,15 @@ impl PyModel {
         qdd: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let (q, qd, qdd) = (vec_in!(self, q), vec_in!(self, qd), vec_in!(self, qdd));
-        dynamics::rnea(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), qdd.as_slice(), &mut self.vec).py()?;
+        dynamics::rnea(
+            &self.model,
+            &mut self.data,
+            q.as_slice(),
+            qd.as_slice(),
+            qdd.as_slice(),
+            &mut self.vec,
+        )
+        .py()?;
         Ok(array1(py, &self.vec))
     }
     /// M(q) q̈_r + C(q, q̇) q̇_r + G(q) with the Christoffel-consistent C.
@@ -223,7 +238,12 @@ impl PyModel {
         qd_r: &Bound<'py, PyAny>,
         qdd_r: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (q, qd, qd_r, qdd_r) = (vec_in!(self, q), vec_in!(self, qd), vec_in!(self, qd_r), vec_in!(self, qdd_r));
+        let (q, qd, qd_r, qdd_r) = (
+            vec_in!(self, q),
+            vec_in!(self, qd),
+            vec_in!(self, qd_r),
+            vec_in!(self, qdd_r),
+        );
         dynamics::rnea_reference(
             &self.model,
             &mut self.data,
@@ -260,7 +280,12 @@ impl PyModel {
         Ok(array1(py, &self.vec))
     }
     /// Bias torque C(q, q̇) q̇ + G(q).
-    fn bias<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn bias<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let (q, qd) = (vec_in!(self, q), vec_in!(self, qd));
         dynamics::bias(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), &mut self.vec).py()?;
         Ok(array1(py, &self.vec))
@@ -274,7 +299,15 @@ impl PyModel {
         tau: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let (q, qd, tau) = (vec_in!(self, q), vec_in!(self, qd), vec_in!(self, tau));
-        dynamics::forward_dynamics(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), tau.as_slice(), &mut self.vec).py()?;
+        dynamics::forward_dynamics(
+            &self.model,
+            &mut self.data,
+            q.as_slice(),
+            qd.as_slice(),
+            tau.as_slice(),
+            &mut self.vec,
+        )
+        .py()?;
         Ok(array1(py, &self.vec))
     }
     /// Inverse dynamics over N states: arrays (N, n) in, (N, n) out.
@@ -295,7 +328,9 @@ impl PyModel {
         qd: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        self.batch(py, q, qd, tau, |m, d, a, b, c, out| dynamics::forward_dynamics(m, d, a, b, c, out))
+        self.batch(py, q, qd, tau, |m, d, a, b, c, out| {
+            dynamics::forward_dynamics(m, d, a, b, c, out)
+        })
     }
 
     /// End-effector pose in the world, a 4×4 homogeneous transform.
@@ -326,7 +361,12 @@ impl PyModel {
         Ok(array2(py, &self.jac))
     }
     /// Classical time derivative J̇_v of the world-aligned Jacobian along q̇, 6×n.
-    fn jacobian_dot<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn jacobian_dot<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (q, qd) = (vec_in!(self, q), vec_in!(self, qd));
         kinematics::jacobian_dot(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), &mut self.jac).py()?;
         Ok(array2(py, &self.jac))
@@ -339,7 +379,8 @@ impl PyModel {
         qd: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let (q, qd) = (vec_in!(self, q), vec_in!(self, qd));
-        let a = kinematics::jacobian_dot_times_velocity(&self.model, &mut self.data, q.as_slice(), qd.as_slice()).py()?;
+        let a =
+            kinematics::jacobian_dot_times_velocity(&self.model, &mut self.data, q.as_slice(), qd.as_slice()).py()?;
         Ok(array1(py, &a))
     }
     /// Task coordinates p = h(q): [x, y], [x, y, φ] or [x, y, z, α, β, γ] (ZYX).
@@ -351,7 +392,11 @@ impl PyModel {
         Ok(array1(py, &p))
     }
     /// Analytic Jacobian J_a = ∂h/∂q = S⁻¹ J_v, n×n.
-    fn analytic_jacobian<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn analytic_jacobian<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = vec_in!(self, q);
         self.model.task().py()?;
         kinematics::analytic_jacobian(&self.model, &mut self.data, q.as_slice(), &mut self.mat).py()?;
@@ -366,7 +411,8 @@ impl PyModel {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (q, qd) = (vec_in!(self, q), vec_in!(self, qd));
         self.model.task().py()?;
-        kinematics::analytic_jacobian_dot(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), &mut self.mat).py()?;
+        kinematics::analytic_jacobian_dot(&self.model, &mut self.data, q.as_slice(), qd.as_slice(), &mut self.mat)
+            .py()?;
         Ok(array2(py, &self.mat))
     }
 }
@@ -391,9 +437,15 @@ impl PyModel {
         let mut out = vec![0.0; rows * n];
         for k in 0..rows {
             let r = k * n..(k + 1) * n;
-            f(&self.model, &mut self.data, &sa[r.clone()], &sb[r.clone()], &sc[r.clone()], &mut out[r]).map_err(|e| {
-                to_py(holodyn::Error::Invalid(format!("row {k}: {e}")))
-            })?;
+            f(
+                &self.model,
+                &mut self.data,
+                &sa[r.clone()],
+                &sb[r.clone()],
+                &sc[r.clone()],
+                &mut out[r],
+            )
+            .map_err(|e| to_py(holodyn::Error::Invalid(format!("row {k}: {e}"))))?;
         }
         array2_rows(py, out, rows, n)
     }

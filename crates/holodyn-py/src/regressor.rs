@@ -11,9 +11,7 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{
-    array1, array2, array2_rows, matrix, to_py, vector, HolodynError, IntoPy, Matrix,
-};
+use crate::convert::{array1, array2, array2_rows, matrix, to_py, vector, HolodynError, IntoPy, Matrix};
 use crate::model::PyModel;
 
 fn options(viscous: bool, coulomb: bool, armature: bool) -> RegressorOptions {
@@ -25,10 +23,7 @@ fn options(viscous: bool, coulomb: bool, armature: bool) -> RegressorOptions {
 }
 
 /// N×n log arrays with the same N, each named in its own error.
-fn log_arrays<'py>(
-    model: &holodyn::Model,
-    args: &[(&Bound<'py, PyAny>, &str)],
-) -> PyResult<Vec<Matrix<'py>>> {
+fn log_arrays<'py>(model: &holodyn::Model, args: &[(&Bound<'py, PyAny>, &str)]) -> PyResult<Vec<Matrix<'py>>> {
     let n = model.n();
     let first = matrix(args[0].0, args[0].1, None, n)?;
     let rows = first.rows();
@@ -121,20 +116,12 @@ impl PyBaseParameters {
         (o.viscous, o.coulomb, o.armature)
     }
     /// β = K Θ for a full parameter vector Θ (length p).
-    fn beta<'py>(
-        &self,
-        py: Python<'py>,
-        theta: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn beta<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let t = vector(theta, "theta", Some(self.inner.num_params))?;
         Ok(array1(py, &self.inner.beta(t.as_slice()).py()?))
     }
     /// Y_b = Y[:, independent] of a full regressor Y (rows × p), so that Y_b β = Y Θ.
-    fn base_regressor<'py>(
-        &self,
-        py: Python<'py>,
-        y: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn base_regressor<'py>(&self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let y = matrix(y, "Y", None, self.inner.num_params)?;
         let y = DMatrix::from_row_slice(y.rows(), self.inner.num_params, y.as_slice());
         Ok(array2(py, &self.inner.base_regressor(&y).py()?))
@@ -219,11 +206,7 @@ impl PyModel {
         armature: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = Some(self.model.n());
-        let (q, qd, qdd) = (
-            vector(q, "q", n)?,
-            vector(qd, "qd", n)?,
-            vector(qdd, "qdd", n)?,
-        );
+        let (q, qd, qdd) = (vector(q, "q", n)?, vector(qd, "qd", n)?, vector(qdd, "qdd", n)?);
         let o = options(viscous, coulomb, armature);
         let mut y = DMatrix::zeros(self.model.n(), o.columns(self.model.n()));
         reg::joint_torque_regressor_with_options(
@@ -254,10 +237,7 @@ impl PyModel {
         coulomb: bool,
         armature: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let a = log_arrays(
-            &self.model,
-            &[(q, "q"), (qd, "qd"), (qd_r, "qd_r"), (qdd_r, "qdd_r")],
-        )?;
+        let a = log_arrays(&self.model, &[(q, "q"), (qd, "qd"), (qd_r, "qd_r"), (qdd_r, "qdd_r")])?;
         let o = options(viscous, coulomb, armature);
         let (rows, cols) = (a[0].rows() * self.model.n(), o.columns(self.model.n()));
         let mut out = vec![0.0; rows * cols];
@@ -363,17 +343,10 @@ impl PyModel {
         coulomb: bool,
         armature: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let a = log_arrays(
-            &self.model,
-            &[(q, "q"), (qd, "qd"), (qdd, "qdd"), (tau, "tau")],
-        )?;
+        let a = log_arrays(&self.model, &[(q, "q"), (qd, "qd"), (qdd, "qdd"), (tau, "tau")])?;
         let rows = a[0].rows();
         let w = match weights {
-            Some(w) => Some(
-                matrix(w, "weights", Some(rows), self.model.n())?
-                    .as_slice()
-                    .to_vec(),
-            ),
+            Some(w) => Some(matrix(w, "weights", Some(rows), self.model.n())?.as_slice().to_vec()),
             None => None,
         };
         let ls = LeastSquaresOptions { weights: w, ridge };
@@ -462,9 +435,9 @@ pub fn exciting_trajectory<'py>(
     let lim: Option<Vec<(f64, f64)>> = match limits {
         Some(l) => {
             let np = py.import("numpy")?;
-            let arr = np.call_method1("asarray", (l, "float64")).map_err(|e| {
-                HolodynError::new_err(format!("limits: cannot convert to a float64 array ({e})"))
-            })?;
+            let arr = np
+                .call_method1("asarray", (l, "float64"))
+                .map_err(|e| HolodynError::new_err(format!("limits: cannot convert to a float64 array ({e})")))?;
             let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
             if shape != [n, 2] {
                 return Err(HolodynError::new_err(format!(

@@ -30,9 +30,7 @@ fn pd_gains(obj: Option<&Bound<'_, PyAny>>) -> PyResult<PdGains> {
         return Ok(g);
     }
     let d = obj.cast::<PyDict>().map_err(|_| {
-        PyValueError::new_err(
-            "pd_gains: expected a dict with keys kp_motion, kd_motion, kp_force, ki_force",
-        )
+        PyValueError::new_err("pd_gains: expected a dict with keys kp_motion, kd_motion, kp_force, ki_force")
     })?;
     for (k, v) in d.iter() {
         let key: String = k.extract()?;
@@ -44,9 +42,11 @@ fn pd_gains(obj: Option<&Bound<'_, PyAny>>) -> PyResult<PdGains> {
             "kd_motion" => g.kd_motion = val,
             "kp_force" => g.kp_force = val,
             "ki_force" => g.ki_force = val,
-            _ => return Err(PyValueError::new_err(format!(
-                "pd_gains: unknown key '{key}' (expected kp_motion, kd_motion, kp_force, ki_force)"
-            ))),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "pd_gains: unknown key '{key}' (expected kp_motion, kd_motion, kp_force, ki_force)"
+                )))
+            }
         }
     }
     Ok(g)
@@ -130,7 +130,9 @@ impl PySimulation {
             },
             "soft" => {
                 if unilateral {
-                    return Err(PyValueError::new_err("unilateral: only for contact='rigid' (a soft contact is unilateral by nature)"));
+                    return Err(PyValueError::new_err(
+                        "unilateral: only for contact='rigid' (a soft contact is unilateral by nature)",
+                    ));
                 }
                 ContactModel::Soft { stiffness, damping }
             }
@@ -170,11 +172,7 @@ impl PySimulation {
             seed,
         };
         cfg.theta_hat0 = match theta_hat0 {
-            Some(t) if !t.is_none() => Some(
-                vector(t, "theta_hat0", Some(PARAMS_PER_BODY * n))?
-                    .as_slice()
-                    .to_vec(),
-            ),
+            Some(t) if !t.is_none() => Some(vector(t, "theta_hat0", Some(PARAMS_PER_BODY * n))?.as_slice().to_vec()),
             _ => None,
         };
         cfg.log_every = log_every;
@@ -225,16 +223,10 @@ impl PySimulation {
         };
         let has_cb = progress.is_some();
         let res = if has_cb {
-            self.sim.run(
-                q0.as_slice(),
-                qd0.as_slice(),
-                &traj,
-                &mut log,
-                Some(&mut cb),
-            )
-        } else {
             self.sim
-                .run(q0.as_slice(), qd0.as_slice(), &traj, &mut log, None)
+                .run(q0.as_slice(), qd0.as_slice(), &traj, &mut log, Some(&mut cb))
+        } else {
+            self.sim.run(q0.as_slice(), qd0.as_slice(), &traj, &mut log, None)
         };
         res.py()?;
         if let Some(e) = cb_err {
@@ -265,12 +257,7 @@ impl PySimulation {
     }
 }
 
-fn log_to_dict<'py>(
-    py: Python<'py>,
-    log: SimLog,
-    n: usize,
-    m: usize,
-) -> PyResult<Bound<'py, PyDict>> {
+fn log_to_dict<'py>(py: Python<'py>, log: SimLog, n: usize, m: usize) -> PyResult<Bound<'py, PyDict>> {
     let k = log.len();
     let d = PyDict::new(py);
     let p = n - m;
@@ -291,10 +278,7 @@ fn log_to_dict<'py>(
     }
     d.set_item("V", PyArray1::from_vec(py, log.v))?;
     d.set_item("V_dot_pred", PyArray1::from_vec(py, log.v_dot_pred))?;
-    d.set_item(
-        "constraint_violation",
-        PyArray1::from_vec(py, log.constraint_violation),
-    )?;
+    d.set_item("constraint_violation", PyArray1::from_vec(py, log.constraint_violation))?;
     d.set_item("in_contact", PyArray1::from_vec(py, log.in_contact))?;
     let st = &log.status;
     let status = match (st.status, &st.message) {

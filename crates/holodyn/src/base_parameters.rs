@@ -176,10 +176,7 @@ fn householder_step(a: &mut DMatrix<f64>, k: usize, from: usize) {
 
 /// Stacks the regressor (with `options.regressor` columns) at `options.samples`
 /// seeded random states: (N·n) × p, state s in rows s·n..s·n+n.
-pub fn random_stacked_regressor(
-    model: &Model,
-    options: &BaseParameterOptions,
-) -> Result<DMatrix<f64>> {
+pub fn random_stacked_regressor(model: &Model, options: &BaseParameterOptions) -> Result<DMatrix<f64>> {
     let n = model.n();
     let p = options.regressor.columns(n);
     let samples = options.samples.max((2 * p).div_ceil(n));
@@ -250,10 +247,7 @@ pub fn base_parameters_from_stack(
     let r_diagonal: Vec<f64> = (0..kmax).map(|k| r[(k, k)].abs()).collect();
     let r00 = r_diagonal.first().copied().unwrap_or(0.0);
     let threshold = tol * r00;
-    let rank = r_diagonal
-        .iter()
-        .take_while(|&&d| d > threshold && d > 0.0)
-        .count();
+    let rank = r_diagonal.iter().take_while(|&&d| d > threshold && d > 0.0).count();
     if rank == 0 {
         return Err(Error::Singular {
             what: "stacked regressor".into(),
@@ -297,12 +291,7 @@ pub fn base_parameters_from_stack(
             for &d in &dependent {
                 let c = k[(row, d)];
                 if c != 0.0 {
-                    s += &format!(
-                        " {} {:.6}*{}",
-                        if c < 0.0 { "-" } else { "+" },
-                        c.abs(),
-                        names[d]
-                    );
+                    s += &format!(" {} {:.6}*{}", if c < 0.0 { "-" } else { "+" }, c.abs(), names[d]);
                 }
             }
             s
@@ -374,31 +363,15 @@ impl BaseParameters {
     pub fn beta(&self, theta: &[f64]) -> Result<Vec<f64>> {
         check_vector("theta", theta, self.num_params)?;
         Ok((0..self.rank)
-            .map(|row| {
-                (0..self.num_params)
-                    .map(|c| self.k[(row, c)] * theta[c])
-                    .sum()
-            })
+            .map(|row| (0..self.num_params).map(|c| self.k[(row, c)] * theta[c]).sum())
             .collect())
     }
 
     /// Copies the independent columns of a full regressor `y` (rows × p) into
     /// `out` (rows × r): Y_b with Y_b β = Y Θ. Allocation-free.
     pub fn select_columns(&self, y: &DMatrix<f64>, out: &mut DMatrix<f64>) -> Result<()> {
-        check_matrix(
-            "full regressor",
-            y.nrows(),
-            y.ncols(),
-            y.nrows(),
-            self.num_params,
-        )?;
-        check_matrix(
-            "base regressor output",
-            out.nrows(),
-            out.ncols(),
-            y.nrows(),
-            self.rank,
-        )?;
+        check_matrix("full regressor", y.nrows(), y.ncols(), y.nrows(), self.num_params)?;
+        check_matrix("base regressor output", out.nrows(), out.ncols(), y.nrows(), self.rank)?;
         for (j, &c) in self.independent.iter().enumerate() {
             out.column_mut(j).copy_from(&y.column(c));
         }

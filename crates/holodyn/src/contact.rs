@@ -324,9 +324,7 @@ impl SensorConfig {
             ("joint_noise", self.joint_noise),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(Error::Invalid(format!(
-                    "{name}: must be finite and >= 0, got {v}"
-                )));
+                return Err(Error::Invalid(format!("{name}: must be finite and >= 0, got {v}")));
             }
         }
         if !self.force_bias.is_finite() {

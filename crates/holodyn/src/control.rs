@@ -179,9 +179,7 @@ impl ControllerConfig {
             if v > 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err(Error::Invalid(format!(
-                    "{name}: must be finite and > 0, got {v}"
-                )))
+                Err(Error::Invalid(format!("{name}: must be finite and > 0, got {v}")))
             }
         };
         pos("kp", self.kp)?;
@@ -235,9 +233,7 @@ impl ControllerConfig {
                 ("pd_gains['ki_force']", g.ki_force),
             ] {
                 if !(v >= 0.0 && v.is_finite()) {
-                    return Err(Error::Invalid(format!(
-                        "{name}: must be finite and >= 0, got {v}"
-                    )));
+                    return Err(Error::Invalid(format!("{name}: must be finite and >= 0, got {v}")));
                 }
             }
         }
@@ -352,11 +348,7 @@ impl Controller {
         for i in 0..n - m {
             let d = x_c[m + i] - des.x_pd[i];
             // angle coordinates (azimuths, Euler angles): the error wrapped to (−π, π]
-            self.e_p[i] = if cs.surface().is_angle(m + i) {
-                wrap_angle(d)
-            } else {
-                d
-            };
+            self.e_p[i] = if cs.surface().is_angle(m + i) { wrap_angle(d) } else { d };
             self.ep_dot[i] = xd_c[m + i] - des.xd_pd[i];
             self.xd_r[m + i] = des.xd_pd[i] - kp * self.e_p[i];
             self.xdd_r[m + i] = des.xdd_pd[i] - kp * self.ep_dot[i];
@@ -404,22 +396,12 @@ impl Controller {
             ControlLaw::Adaptive | ControlLaw::Fixed => {
                 // the estimate model: Θ̂ written into its inertias in place
                 for (i, body) in self.est.bodies.iter_mut().enumerate() {
-                    body.inertia = Inertia::from_parameters(
-                        &theta_hat[PARAMS_PER_BODY * i..PARAMS_PER_BODY * (i + 1)],
-                    );
+                    body.inertia = Inertia::from_parameters(&theta_hat[PARAMS_PER_BODY * i..PARAMS_PER_BODY * (i + 1)]);
                 }
                 fk_unchecked(model, data, q);
                 self.reference_joint(cs, des);
                 // J_cᵀ Ȳ_c Θ̂ = Y Θ̂ = M̂ q̈_r + Ĉ q̇_r + Ĝ (the reference RNEA of the estimate model)
-                rnea_reference_after_fk(
-                    &self.est,
-                    data,
-                    qd,
-                    &self.qd_r,
-                    &self.qdd_r,
-                    true,
-                    &mut self.tau,
-                );
+                rnea_reference_after_fk(&self.est, data, qd, &self.qd_r, &self.qdd_r, true, &mut self.tau);
                 // + J_cᵀ (−K X_s + Ē_f (f_d − s k_f e_F))
                 for i in 0..n {
                     self.force_c[i] = -self.cfg.k_diag[i] * self.x_s[i];
@@ -464,8 +446,7 @@ impl Controller {
                     self.force_c[m + i] = -g.kp_motion * self.e_p[i] - g.kd_motion * self.ep_dot[i];
                 }
                 for j in 0..m {
-                    self.force_c[j] =
-                        des.f_d[j] - g.kp_force * (self.f[j] - des.f_d[j]) - g.ki_force * e_int[j];
+                    self.force_c[j] = des.f_d[j] - g.kp_force * (self.f[j] - des.f_d[j]) - g.ki_force * e_int[j];
                 }
                 torque_from(cs, &self.force_c, &mut self.tau);
                 if let Some((a, b)) = affine {

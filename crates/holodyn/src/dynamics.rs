@@ -149,20 +149,8 @@ fn check_state(model: &Model, data: &Data, args: &[(&str, &[f64])], out_len: usi
 }
 
 /// Inverse dynamics by RNEA: τ = M(q) q̈ + C(q, q̇) q̇ + G(q).
-pub fn rnea(
-    model: &Model,
-    data: &mut Data,
-    q: &[f64],
-    qd: &[f64],
-    qdd: &[f64],
-    tau: &mut [f64],
-) -> Result<()> {
-    check_state(
-        model,
-        data,
-        &[("q", q), ("qd", qd), ("qdd", qdd)],
-        tau.len(),
-    )?;
+pub fn rnea(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) -> Result<()> {
+    check_state(model, data, &[("q", q), ("qd", qd), ("qdd", qdd)], tau.len())?;
     fk_local_unchecked(model, data, q);
     rnea_after_fk(model, data, qd, qdd, true, tau);
     Ok(())
@@ -214,13 +202,7 @@ pub fn bias(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], b: &mut [f64]
 /// symmetric n×n.
 pub fn mass_matrix(model: &Model, data: &mut Data, q: &[f64], m: &mut DMatrix<f64>) -> Result<()> {
     check_state(model, data, &[("q", q)], model.n())?;
-    check_matrix(
-        "mass_matrix output",
-        m.nrows(),
-        m.ncols(),
-        model.n(),
-        model.n(),
-    )?;
+    check_matrix("mass_matrix output", m.nrows(), m.ncols(), model.n(), model.n())?;
     fk_local_unchecked(model, data, q);
     mass_matrix_after_fk(model, data, m);
     Ok(())
@@ -254,32 +236,15 @@ pub(crate) fn mass_matrix_after_fk(model: &Model, data: &mut Data, m: &mut DMatr
 /// skew-symmetric ([P2]) and C q̇ + G = RNEA(q, q̇, 0). Column k is the
 /// reference pass with q̇_r = e_k, q̈_r = 0, g = 0 (module docs), which is
 /// zero on the bodies before k.
-pub fn coriolis_matrix(
-    model: &Model,
-    data: &mut Data,
-    q: &[f64],
-    qd: &[f64],
-    c: &mut DMatrix<f64>,
-) -> Result<()> {
+pub fn coriolis_matrix(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], c: &mut DMatrix<f64>) -> Result<()> {
     check_state(model, data, &[("q", q), ("qd", qd)], model.n())?;
-    check_matrix(
-        "coriolis_matrix output",
-        c.nrows(),
-        c.ncols(),
-        model.n(),
-        model.n(),
-    )?;
+    check_matrix("coriolis_matrix output", c.nrows(), c.ncols(), model.n(), model.n())?;
     fk_local_unchecked(model, data, q);
     coriolis_matrix_after_fk(model, data, qd, c);
     Ok(())
 }
 
-pub(crate) fn coriolis_matrix_after_fk(
-    model: &Model,
-    data: &mut Data,
-    qd: &[f64],
-    c: &mut DMatrix<f64>,
-) {
+pub(crate) fn coriolis_matrix_after_fk(model: &Model, data: &mut Data, qd: &[f64], c: &mut DMatrix<f64>) {
     let n = model.n();
     // body velocities from q̇ and their momenta I v
     let mut v_par = Motion::ZERO;
@@ -307,8 +272,7 @@ pub(crate) fn coriolis_matrix_after_fk(
                 a = x.motion_to_child(&a) + w.cross_motion(&s).scale(0.5 * qd[i]);
             }
             let iw = b.inertia.mul_motion(&w);
-            data.f[i] = b.inertia.mul_motion(&a)
-                + (v.cross_force(&iw) + w.cross_force(&data.iv[i])).scale(0.5);
+            data.f[i] = b.inertia.mul_motion(&a) + (v.cross_force(&iw) + w.cross_force(&data.iv[i])).scale(0.5);
         }
         let mut acc = Force::ZERO;
         for i in (0..n).rev() {
@@ -380,12 +344,7 @@ pub fn forward_dynamics(
     tau: &[f64],
     qdd: &mut [f64],
 ) -> Result<()> {
-    check_state(
-        model,
-        data,
-        &[("q", q), ("qd", qd), ("tau", tau)],
-        qdd.len(),
-    )?;
+    check_state(model, data, &[("q", q), ("qd", qd), ("tau", tau)], qdd.len())?;
     fk_local_unchecked(model, data, q);
     forward_dynamics_after_fk(model, data, qd, tau, qdd)
 }
@@ -420,13 +379,7 @@ impl Model {
         rnea(self, &mut Data::new(self), q, qd, qdd, &mut out)?;
         Ok(out)
     }
-    pub fn rnea_reference(
-        &self,
-        q: &[f64],
-        qd: &[f64],
-        qd_r: &[f64],
-        qdd_r: &[f64],
-    ) -> Result<Vec<f64>> {
+    pub fn rnea_reference(&self, q: &[f64], qd: &[f64], qd_r: &[f64], qdd_r: &[f64]) -> Result<Vec<f64>> {
         let mut out = vec![0.0; self.n()];
         rnea_reference(self, &mut Data::new(self), q, qd, qd_r, qdd_r, &mut out)?;
         Ok(out)

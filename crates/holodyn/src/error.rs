@@ -15,11 +15,7 @@ pub enum Error {
     },
     /// An input contains NaN or ±inf.
     #[error("{name}: entry {index} is not finite ({value})")]
-    NonFinite {
-        name: String,
-        index: usize,
-        value: f64,
-    },
+    NonFinite { name: String, index: usize, value: f64 },
     /// A value is outside what is allowed (the message says what is).
     #[error("{0}")]
     Invalid(String),
@@ -31,11 +27,7 @@ pub enum Error {
     Urdf { path: String, reason: String },
     /// A link, joint or frame name is not in the model.
     #[error("unknown {what} '{name}'; known: {known}")]
-    UnknownName {
-        what: String,
-        name: String,
-        known: String,
-    },
+    UnknownName { what: String, name: String, known: String },
     /// A matrix that must be inverted is singular or too badly conditioned.
     #[error("singular {what}: {detail}")]
     Singular { what: String, detail: String },
@@ -76,13 +68,7 @@ pub fn check_finite(name: &str, x: &[f64]) -> Result<()> {
 
 /// Checks that an output buffer has the given number of rows and columns.
 #[inline]
-pub fn check_matrix(
-    name: &str,
-    rows: usize,
-    cols: usize,
-    want_rows: usize,
-    want_cols: usize,
-) -> Result<()> {
+pub fn check_matrix(name: &str, rows: usize, cols: usize, want_rows: usize, want_cols: usize) -> Result<()> {
     if rows != want_rows || cols != want_cols {
         return Err(Error::Shape {
             name: name.to_string(),

@@ -108,11 +108,7 @@ pub fn least_squares(
     let weighted = aug.view((0, 0), (rows, p)).clone_owned();
     let sv = weighted.singular_values();
     let (smax, smin) = (sv.max(), sv.min());
-    let condition_number = if smin > 0.0 {
-        smax / smin
-    } else {
-        f64::INFINITY
-    };
+    let condition_number = if smin > 0.0 { smax / smin } else { f64::INFINITY };
     // QR: apply reflections to all p + 1 columns (the last one is the right-hand side)
     for k in 0..p.min(rows + extra) {
         householder(&mut aug, k);
@@ -160,9 +156,7 @@ pub fn least_squares(
             rinv[(i, c)] = s / aug[(i, i)];
         }
     }
-    let std_dev = (0..p)
-        .map(|i| (sigma2 * rinv.row(i).norm_squared()).sqrt())
-        .collect();
+    let std_dev = (0..p).map(|i| (sigma2 * rinv.row(i).norm_squared()).sqrt()).collect();
     Ok(Estimate {
         params: x,
         residual_rms: (ss / rows.max(1) as f64).sqrt(),
@@ -223,10 +217,7 @@ pub fn identify_base(
     taus: &[f64],
     options: &LeastSquaresOptions,
 ) -> Result<Estimate> {
-    check_log(
-        model.n(),
-        &[("qs", qs), ("qds", qds), ("qdds", qdds), ("taus", taus)],
-    )?;
+    check_log(model.n(), &[("qs", qs), ("qds", qds), ("qdds", qdds), ("taus", taus)])?;
     if base.num_params != base.options.columns(model.n()) {
         return Err(Error::Invalid(format!(
             "base parameters were computed for {} columns, the model has {}",
@@ -253,10 +244,7 @@ pub fn identify_full(
     theta0: &[f64],
     options: &LeastSquaresOptions,
 ) -> Result<Estimate> {
-    check_log(
-        model.n(),
-        &[("qs", qs), ("qds", qds), ("qdds", qdds), ("taus", taus)],
-    )?;
+    check_log(model.n(), &[("qs", qs), ("qds", qds), ("qdds", qdds), ("taus", taus)])?;
     if !(options.ridge > 0.0) {
         return Err(Error::Invalid(
             "identify_full needs a ridge lambda > 0: the full parameters are not identifiable on their own".into(),
@@ -279,13 +267,7 @@ pub fn predict_base(
     check_vector("beta", beta, base.rank)?;
     let y = stacked_regressor(model, qs, qds, qdds, &base.options)?;
     Ok((0..y.nrows())
-        .map(|r| {
-            base.independent
-                .iter()
-                .zip(beta)
-                .map(|(&c, b)| y[(r, c)] * b)
-                .sum()
-        })
+        .map(|r| base.independent.iter().zip(beta).map(|(&c, b)| y[(r, c)] * b).sum())
         .collect())
 }
 
@@ -314,11 +296,7 @@ pub fn exciting_trajectory(
             "exciting_trajectory needs n >= 1 and harmonics >= 1".into(),
         ));
     }
-    if !(base_frequency > 0.0)
-        || !base_frequency.is_finite()
-        || !(amplitude >= 0.0)
-        || !amplitude.is_finite()
-    {
+    if !(base_frequency > 0.0) || !base_frequency.is_finite() || !(amplitude >= 0.0) || !amplitude.is_finite() {
         return Err(Error::Invalid(format!(
             "base_frequency {base_frequency} must be > 0 and amplitude {amplitude} >= 0 (both finite)"
         )));

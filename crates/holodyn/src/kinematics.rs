@@ -100,13 +100,7 @@ fn body_velocities(model: &Model, data: &mut Data, qd: &[f64]) -> Vec3 {
 /// Writes J̇_v = d/dt J_v(q(t)) along q̇ into `out` (6×n): the classical time
 /// derivative of the world-aligned Jacobian, as a full matrix (it multiplies
 /// vectors other than q̇ in the constraint-space model).
-pub fn jacobian_dot(
-    model: &Model,
-    data: &mut Data,
-    q: &[f64],
-    qd: &[f64],
-    out: &mut DMatrix<f64>,
-) -> Result<()> {
+pub fn jacobian_dot(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
     forward_kinematics(model, data, q)?;
     check_vector("qd", qd, model.n())?;
     check_matrix("jacobian_dot", out.nrows(), out.ncols(), 6, model.n())?;
@@ -114,12 +108,7 @@ pub fn jacobian_dot(
     Ok(())
 }
 
-pub(crate) fn jacobian_dot_after_fk(
-    model: &Model,
-    data: &mut Data,
-    qd: &[f64],
-    out: &mut DMatrix<f64>,
-) {
+pub(crate) fn jacobian_dot_after_fk(model: &Model, data: &mut Data, qd: &[f64], out: &mut DMatrix<f64>) {
     let pe_dot = body_velocities(model, data, qd);
     let pe = data.ee.pos;
     for (i, b) in model.bodies.iter().enumerate() {
@@ -141,12 +130,7 @@ pub(crate) fn jacobian_dot_after_fk(
 
 /// J̇_v·q̇ by the classical-acceleration route (one O(n) pass with q̈ = 0):
 /// `[p̈_ee; ω̇]` of the end-effector when the joints do not accelerate.
-pub fn jacobian_dot_times_velocity(
-    model: &Model,
-    data: &mut Data,
-    q: &[f64],
-    qd: &[f64],
-) -> Result<[f64; 6]> {
+pub fn jacobian_dot_times_velocity(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<[f64; 6]> {
     forward_kinematics(model, data, q)?;
     check_vector("qd", qd, model.n())?;
     let mut omega = Vec3::zeros();
@@ -169,14 +153,7 @@ pub fn jacobian_dot_times_velocity(
     }
     let r = data.ee.pos - prev_pos;
     pddot += omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
-    Ok([
-        pddot.x,
-        pddot.y,
-        pddot.z,
-        omega_dot.x,
-        omega_dot.y,
-        omega_dot.z,
-    ])
+    Ok([pddot.x, pddot.y, pddot.z, omega_dot.x, omega_dot.y, omega_dot.z])
 }
 
 /// ZYX Euler angles `[α, β, γ]` with R = Rz(α)·Ry(β)·Rx(γ) (paper (1)),
@@ -210,17 +187,7 @@ pub fn euler_rate_matrix_inverse(psi: &[f64; 3]) -> Result<Mat3> {
         });
     }
     let t = sb / cb;
-    Ok(Mat3::new(
-        ca * t,
-        sa * t,
-        1.0,
-        -sa,
-        ca,
-        0.0,
-        ca / cb,
-        sa / cb,
-        0.0,
-    ))
+    Ok(Mat3::new(ca * t, sa * t, 1.0, -sa, ca, 0.0, ca / cb, sa / cb, 0.0))
 }
 
 /// dW/dt along Ψ̇.
@@ -279,11 +246,7 @@ pub fn task_coordinates(model: &Model, data: &mut Data, q: &[f64], out: &mut [f6
 
 /// The analytic Jacobian J_a = S⁻¹·J_v (n×n) after FK and `data.jac` are filled.
 /// For planar tasks it selects the rows [v_x, v_y] or [v_x, v_y, ω_z].
-pub(crate) fn analytic_jacobian_after_jac(
-    task: TaskSpace,
-    data: &Data,
-    out: &mut DMatrix<f64>,
-) -> Result<()> {
+pub(crate) fn analytic_jacobian_after_jac(task: TaskSpace, data: &Data, out: &mut DMatrix<f64>) -> Result<()> {
     let n = data.n;
     let jv = &data.jac;
     match task {
@@ -362,21 +325,10 @@ pub(crate) fn analytic_jacobian_dot_after_jac(
 }
 
 /// Writes the analytic Jacobian J_a = ∂h/∂q (n×n) into `out`.
-pub fn analytic_jacobian(
-    model: &Model,
-    data: &mut Data,
-    q: &[f64],
-    out: &mut DMatrix<f64>,
-) -> Result<()> {
+pub fn analytic_jacobian(model: &Model, data: &mut Data, q: &[f64], out: &mut DMatrix<f64>) -> Result<()> {
     let task = model.task()?;
     forward_kinematics(model, data, q)?;
-    check_matrix(
-        "analytic_jacobian",
-        out.nrows(),
-        out.ncols(),
-        task.dim(),
-        model.n(),
-    )?;
+    check_matrix("analytic_jacobian", out.nrows(), out.ncols(), task.dim(), model.n())?;
     let mut jac = std::mem::replace(&mut data.jac, DMatrix::zeros(0, 0));
     jacobian_after_fk(model, data, &mut jac);
     data.jac = jac;
@@ -394,13 +346,7 @@ pub fn analytic_jacobian_dot(
     let task = model.task()?;
     forward_kinematics(model, data, q)?;
     check_vector("qd", qd, model.n())?;
-    check_matrix(
-        "analytic_jacobian_dot",
-        out.nrows(),
-        out.ncols(),
-        task.dim(),
-        model.n(),
-    )?;
+    check_matrix("analytic_jacobian_dot", out.nrows(), out.ncols(), task.dim(), model.n())?;
     fill_jacobians_after_fk(model, data, qd);
     analytic_jacobian_dot_after_jac(task, data, qd, out)
 }

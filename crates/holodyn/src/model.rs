@@ -148,9 +148,7 @@ impl Model {
         tool: Transform,
     ) -> Result<Model> {
         if bodies.is_empty() {
-            return Err(Error::Invalid(
-                "a model needs at least one moving joint".into(),
-            ));
+            return Err(Error::Invalid("a model needs at least one moving joint".into()));
         }
         for b in bodies.iter_mut() {
             let norm = b.axis.norm();
@@ -177,9 +175,7 @@ impl Model {
             }
         }
         if !gravity.iter().all(|v| v.is_finite()) || !transform_is_finite(&tool) {
-            return Err(Error::Invalid(
-                "gravity and tool offset must be finite".into(),
-            ));
+            return Err(Error::Invalid("gravity and tool offset must be finite".into()));
         }
         let n = bodies.len();
         Ok(Model {
@@ -227,8 +223,7 @@ impl Model {
         crate::error::check_vector("theta", theta, PARAMS_PER_BODY * self.n())?;
         let mut m = self.clone();
         for (i, b) in m.bodies.iter_mut().enumerate() {
-            b.inertia =
-                Inertia::from_parameters(&theta[PARAMS_PER_BODY * i..PARAMS_PER_BODY * (i + 1)]);
+            b.inertia = Inertia::from_parameters(&theta[PARAMS_PER_BODY * i..PARAMS_PER_BODY * (i + 1)]);
         }
         Ok(m)
     }
@@ -255,21 +250,14 @@ impl Model {
 
     /// Adds a rigid payload (mass, centre of mass and inertia about it, in the
     /// tool frame) to the last body.
-    pub fn with_payload(
-        &self,
-        mass: f64,
-        com_in_tool: Vec3,
-        inertia_com: crate::spatial::Mat3,
-    ) -> Result<Model> {
+    pub fn with_payload(&self, mass: f64, com_in_tool: Vec3, inertia_com: crate::spatial::Mat3) -> Result<Model> {
         if !(mass >= 0.0) || !mass.is_finite() {
-            return Err(Error::Invalid(format!(
-                "payload mass {mass} must be finite and >= 0"
-            )));
+            return Err(Error::Invalid(format!("payload mass {mass} must be finite and >= 0")));
         }
         let mut m = self.clone();
-        let payload =
-            self.tool
-                .inertia_to_parent(&Inertia::from_com(mass, com_in_tool, inertia_com));
+        let payload = self
+            .tool
+            .inertia_to_parent(&Inertia::from_com(mass, com_in_tool, inertia_com));
         let last = m.bodies.last_mut().expect("model has bodies");
         last.inertia += payload;
         Ok(m)

@@ -74,9 +74,7 @@ impl RegressorOptions {
     }
 }
 
-const PARAM_NAMES: [&str; PARAMS_PER_BODY] = [
-    "m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz",
-];
+const PARAM_NAMES: [&str; PARAMS_PER_BODY] = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"];
 
 /// Names of the regressor columns, e.g. `"link2.mcx"`, `"joint1.Fv"`,
 /// `"joint1.Fc"`, `"joint1.Ia"`, in column order.
@@ -189,8 +187,8 @@ pub fn body_regressor(a: &Motion, v: &Motion, w: &Motion) -> BodyRegressor {
     }
     // rotational inertia about the origin: ang rows only
     for p in 0..6 {
-        let col = basis_mul(p, &alpha)
-            + (v.ang.cross(&basis_mul(p, &w.ang)) + w.ang.cross(&basis_mul(p, &v.ang))) * 0.5;
+        let col =
+            basis_mul(p, &alpha) + (v.ang.cross(&basis_mul(p, &w.ang)) + w.ang.cross(&basis_mul(p, &v.ang))) * 0.5;
         for r in 0..3 {
             out[r][4 + p] = col[r];
         }
@@ -237,11 +235,7 @@ pub(crate) fn regressor_kernel<S: Sink>(
     }
     // friction / armature blocks: diagonal n×n each
     let mut col0 = PARAMS_PER_BODY * n;
-    let blocks: [(bool, u8); 3] = [
-        (options.viscous, 0),
-        (options.coulomb, 1),
-        (options.armature, 2),
-    ];
+    let blocks: [(bool, u8); 3] = [(options.viscous, 0), (options.coulomb, 1), (options.armature, 2)];
     for (on, kind) in blocks {
         if !on {
             continue;
@@ -294,18 +288,8 @@ pub fn regressor(
     out: &mut DMatrix<f64>,
 ) -> Result<()> {
     let n = model.n();
-    check_inputs(
-        model,
-        data,
-        &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)],
-    )?;
-    check_matrix(
-        "regressor output",
-        out.nrows(),
-        out.ncols(),
-        n,
-        PARAMS_PER_BODY * n,
-    )?;
+    check_inputs(model, data, &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)])?;
+    check_matrix("regressor output", out.nrows(), out.ncols(), n, PARAMS_PER_BODY * n)?;
     crate::kinematics::fk_local_unchecked(model, data, q);
     regressor_after_fk(model, data, qd, qd_r, qdd_r, out);
     Ok(())
@@ -320,15 +304,7 @@ pub(crate) fn regressor_after_fk(
     qdd_r: &[f64],
     out: &mut DMatrix<f64>,
 ) {
-    regressor_kernel(
-        model,
-        data,
-        qd,
-        qd_r,
-        qdd_r,
-        &RegressorOptions::default(),
-        out,
-    );
+    regressor_kernel(model, data, qd, qd_r, qdd_r, &RegressorOptions::default(), out);
 }
 
 /// [`regressor`] with the optional friction/armature columns of `options`
@@ -345,18 +321,8 @@ pub fn regressor_with_options(
     out: &mut DMatrix<f64>,
 ) -> Result<()> {
     let n = model.n();
-    check_inputs(
-        model,
-        data,
-        &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)],
-    )?;
-    check_matrix(
-        "regressor output",
-        out.nrows(),
-        out.ncols(),
-        n,
-        options.columns(n),
-    )?;
+    check_inputs(model, data, &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)])?;
+    check_matrix("regressor output", out.nrows(), out.ncols(), n, options.columns(n))?;
     crate::kinematics::fk_local_unchecked(model, data, q);
     regressor_kernel(model, data, qd, qd_r, qdd_r, options, out);
     Ok(())
@@ -428,15 +394,7 @@ pub fn regressor_batch_with_options(
 ) -> Result<()> {
     data.check(model)?;
     let n = model.n();
-    let big_n = batch_len(
-        n,
-        &[
-            ("qs", qs),
-            ("qds", qds),
-            ("qd_rs", qd_rs),
-            ("qdd_rs", qdd_rs),
-        ],
-    )?;
+    let big_n = batch_len(n, &[("qs", qs), ("qds", qds), ("qd_rs", qd_rs), ("qdd_rs", qdd_rs)])?;
     let ncols = options.columns(n);
     if out.len() != big_n * n * ncols {
         return Err(Error::Shape {
@@ -476,16 +434,7 @@ pub fn regressor_batch(
     qdd_rs: &[f64],
     out: &mut [f64],
 ) -> Result<()> {
-    regressor_batch_with_options(
-        model,
-        data,
-        qs,
-        qds,
-        qd_rs,
-        qdd_rs,
-        &RegressorOptions::default(),
-        out,
-    )
+    regressor_batch_with_options(model, data, qs, qds, qd_rs, qdd_rs, &RegressorOptions::default(), out)
 }
 
 /// Batch form of [`joint_torque_regressor_with_options`] (layout as in
@@ -511,16 +460,7 @@ pub fn joint_torque_regressor_batch(
     qdds: &[f64],
     out: &mut [f64],
 ) -> Result<()> {
-    regressor_batch_with_options(
-        model,
-        data,
-        qs,
-        qds,
-        qds,
-        qdds,
-        &RegressorOptions::default(),
-        out,
-    )
+    regressor_batch_with_options(model, data, qs, qds, qds, qdds, &RegressorOptions::default(), out)
 }
 
 #[cfg(test)]

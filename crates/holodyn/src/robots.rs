@@ -138,12 +138,6 @@ pub fn puma560() -> Model {
         });
         placement = to_dh;
     }
-    Model::new(
-        "puma560",
-        bodies,
-        Vec3::new(0.0, 0.0, -9.81),
-        "tool",
-        placement,
-    )
-    .expect("built-in PUMA 560 parameters are valid")
+    Model::new("puma560", bodies, Vec3::new(0.0, 0.0, -9.81), "tool", placement)
+        .expect("built-in PUMA 560 parameters are valid")
 }

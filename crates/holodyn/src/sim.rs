@@ -404,13 +404,7 @@ impl Work {
 
     /// ẏ at y for the current desired values; `first` = the first stage of a
     /// step (decides the contact mode and fills the record).
-    fn derivative(
-        &mut self,
-        y: &[f64],
-        dy: &mut [f64],
-        first: bool,
-        skip_update: bool,
-    ) -> Result<()> {
+    fn derivative(&mut self, y: &[f64], dy: &mut [f64], first: bool, skip_update: bool) -> Result<()> {
         let (n, m) = (self.n, self.m);
         let p = PARAMS_PER_BODY * n;
         let (q, rest) = y.split_at(n);
@@ -423,10 +417,7 @@ impl Work {
             Mode::Continuous => {
                 self.control_continuous(theta, e_int)?;
                 if first {
-                    if let ContactModel::Rigid {
-                        unilateral: true, ..
-                    } = self.contact
-                    {
+                    if let ContactModel::Rigid { unilateral: true, .. } = self.contact {
                         if self.plant.in_contact() {
                             self.plant.force(self.ctrl.tau(), &mut self.f_true);
                             if self.f_true.iter().any(|f| *f < 0.0) {
@@ -440,10 +431,7 @@ impl Work {
             }
             Mode::Sampled => {
                 if first {
-                    if let ContactModel::Rigid {
-                        unilateral: true, ..
-                    } = self.contact
-                    {
+                    if let ContactModel::Rigid { unilateral: true, .. } = self.contact {
                         if self.plant.in_contact() {
                             self.plant.force(&self.tau_hold, &mut self.f_true);
                             if self.f_true.iter().any(|f| *f < 0.0) {
@@ -457,8 +445,7 @@ impl Work {
         }
         let tau = &self.tau_used;
         self.plant.force(tau, &mut self.f_true);
-        self.plant
-            .acceleration(&self.cs, tau, &self.f_true, &mut self.qdd);
+        self.plant.acceleration(&self.cs, tau, &self.f_true, &mut self.qdd);
         dy[..n].copy_from_slice(qd);
         dy[n..2 * n].copy_from_slice(&self.qdd);
         match self.mode {
@@ -487,9 +474,7 @@ impl Work {
                 let cs = self.cs_meas.as_ref().unwrap_or(&self.cs);
                 self.ctrl.reference(cs, e_int, &des);
             }
-            let (v, vd) = self
-                .ctrl
-                .lyapunov(self.cs.m_c(), theta, &self.theta_true, e_int);
+            let (v, vd) = self.ctrl.lyapunov(self.cs.m_c(), theta, &self.theta_true, e_int);
             let r = &mut self.rec;
             r.v = v;
             r.v_dot = vd;
@@ -514,8 +499,7 @@ impl Work {
         let p = PARAMS_PER_BODY * n;
         {
             let (q, qd) = (&y[..n], &y[n..2 * n]);
-            self.sensor
-                .measure_joints(q, qd, &mut self.q_meas, &mut self.qd_meas);
+            self.sensor.measure_joints(q, qd, &mut self.q_meas, &mut self.qd_meas);
             for i in 0..n {
                 self.q_off[i] = self.q_meas[i] - q[i];
                 self.qd_off[i] = self.qd_meas[i] - qd[i];
@@ -526,8 +510,7 @@ impl Work {
         let (theta, e_int) = rest.split_at_mut(p);
         self.update_state(q, qd)?;
         self.plant.force(&self.tau_hold, &mut self.f_true);
-        self.sensor
-            .measure_force(&self.f_true, period, &mut self.f_meas);
+        self.sensor.measure_force(&self.f_true, period, &mut self.f_meas);
         let des = Desired {
             x_pd: &self.x_pd,
             xd_pd: &self.xd_pd,
@@ -583,10 +566,7 @@ impl Simulation {
         let cs = ConstraintSpace::new(plant, surface)?;
         let m = cs.m();
         if !(cfg.dt > 0.0 && cfg.dt.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "dt: must be finite and > 0, got {}",
-                cfg.dt
-            )));
+            return Err(Error::Invalid(format!("dt: must be finite and > 0, got {}", cfg.dt)));
         }
         let cdt = cfg.control_dt.unwrap_or(cfg.dt);
         let ratio = (cdt / cfg.dt).round();
@@ -617,9 +597,7 @@ impl Simulation {
             return Err(Error::Invalid("log_every: must be >= 1".into()));
         }
         if !(cfg.qd_max > 0.0) || !(cfg.max_separation > 0.0) {
-            return Err(Error::Invalid(
-                "qd_max and max_separation must be > 0".into(),
-            ));
+            return Err(Error::Invalid("qd_max and max_separation must be > 0".into()));
         }
         let theta_true = plant.parameters();
         if let Some(t) = &cfg.theta_hat0 {
@@ -681,12 +659,7 @@ impl Simulation {
             w,
             y: vec![0.0; dim],
             y0: vec![0.0; dim],
-            k: [
-                vec![0.0; dim],
-                vec![0.0; dim],
-                vec![0.0; dim],
-                vec![0.0; dim],
-            ],
+            k: [vec![0.0; dim], vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]],
         })
     }
 
@@ -745,9 +718,7 @@ impl Simulation {
         self.w.cs.update(&self.w.model, &mut self.w.data, q0, qd0)?;
         if self.cfg.contact.is_rigid() {
             let xf = self.w.cs.x_f().iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            let xfd = self.w.cs.x_c_dot()[..m]
-                .iter()
-                .fold(0.0f64, |a, x| a.max(x.abs()));
+            let xfd = self.w.cs.x_c_dot()[..m].iter().fold(0.0f64, |a, x| a.max(x.abs()));
             if xf > 1e-6 || xfd > 1e-6 {
                 return Err(Error::Invalid(format!(
                     "q0, qd0: a rigid contact must start on the surface (|x_f| = {xf:.3e}, |dx_f/dt| = {xfd:.3e}); use ConstraintSpace.project / solve_ik"
@@ -881,8 +852,7 @@ impl Simulation {
             w.sensor.force_offset(&mut w.f_off);
             if w.cs_meas.is_some() {
                 let (q, qd) = (&self.y[..n], &self.y[n..2 * n]);
-                w.sensor
-                    .measure_joints(q, qd, &mut w.q_meas, &mut w.qd_meas);
+                w.sensor.measure_joints(q, qd, &mut w.q_meas, &mut w.qd_meas);
                 for i in 0..n {
                     w.q_off[i] = w.q_meas[i] - q[i];
                     w.qd_off[i] = w.qd_meas[i] - qd[i];
@@ -891,10 +861,7 @@ impl Simulation {
         }
         // closing of an open unilateral rigid contact: plastic impact
         let mut updated = false;
-        if let ContactModel::Rigid {
-            unilateral: true, ..
-        } = w.contact
-        {
+        if let ContactModel::Rigid { unilateral: true, .. } = w.contact {
             if !w.plant.in_contact() {
                 let (q, qd) = self.y.split_at_mut(n);
                 let qd = &mut qd[..n];
@@ -925,11 +892,7 @@ impl Simulation {
         let now = w.plant.in_contact();
         let lost = k > 0 && was_in_contact && !now;
         if last {
-            return Ok(if lost {
-                Some(Status::LostContact)
-            } else {
-                None
-            });
+            return Ok(if lost { Some(Status::LostContact) } else { None });
         }
         // RK4
         let h = self.cfg.dt;
@@ -944,24 +907,17 @@ impl Simulation {
             w.derivative(&self.y, &mut rest[0], false, false)?;
         }
         for i in 0..self.y.len() {
-            self.y[i] = self.y0[i]
-                + h / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+            self.y[i] = self.y0[i] + h / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
         }
         if let Some(b) = self.w.e_f_max {
             for x in self.y[2 * n + p..].iter_mut() {
                 *x = x.clamp(-b, b);
             }
         }
-        if self.y.iter().any(|x| !x.is_finite())
-            || self.y[n..2 * n].iter().any(|x| x.abs() > self.cfg.qd_max)
-        {
+        if self.y.iter().any(|x| !x.is_finite()) || self.y[n..2 * n].iter().any(|x| x.abs() > self.cfg.qd_max) {
             return Ok(Some(Status::Diverged));
         }
-        Ok(if lost {
-            Some(Status::LostContact)
-        } else {
-            None
-        })
+        Ok(if lost { Some(Status::LostContact) } else { None })
     }
 }
 

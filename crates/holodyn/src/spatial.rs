@@ -436,8 +436,7 @@ mod tests {
         let x = sample_transform();
         let c1 = Vec3::new(0.2, 0.1, -0.3);
         let c2 = Vec3::new(-0.1, 0.4, 0.2);
-        let i_child =
-            Inertia::from_com(2.0, c1, Mat3::zeros()) + Inertia::from_com(0.5, c2, Mat3::zeros());
+        let i_child = Inertia::from_com(2.0, c1, Mat3::zeros()) + Inertia::from_com(0.5, c2, Mat3::zeros());
         let i_parent = Inertia::from_com(2.0, x.point_to_parent(&c1), Mat3::zeros())
             + Inertia::from_com(0.5, x.point_to_parent(&c2), Mat3::zeros());
         let t = x.inertia_to_parent(&i_child);

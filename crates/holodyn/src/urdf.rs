@@ -148,14 +148,8 @@ fn join(names: impl IntoIterator<Item = impl AsRef<str>>) -> String {
 fn link_inertia(l: &urdf_rs::Link) -> Inertia {
     let i = &l.inertial.inertia;
     let t = pose(&l.inertial.origin);
-    let i_c = Mat3::new(
-        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
-    );
-    Inertia::from_com(
-        l.inertial.mass.value,
-        t.pos,
-        t.rot * i_c * t.rot.transpose(),
-    )
+    let i_c = Mat3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+    Inertia::from_com(l.inertial.mass.value, t.pos, t.rot * i_c * t.rot.transpose())
 }
 
 struct Tree<'a> {
@@ -197,8 +191,7 @@ impl<'a> Builder<'a> {
     /// True when the joint moves in the model (moving and not locked).
     fn is_free(&self, j: usize) -> bool {
         let jt = self.joint(j);
-        matches!(kind_of(&jt.joint_type), Kind::Moving(..))
-            && !self.locked.contains_key(jt.name.as_str())
+        matches!(kind_of(&jt.joint_type), Kind::Moving(..)) && !self.locked.contains_key(jt.name.as_str())
     }
 
     /// Placement of the joint's child link in its parent link for a rigid
@@ -302,9 +295,7 @@ fn build(xml: &str, path: &str, opts: &UrdfOptions) -> Result<Model> {
         parent_joint[c] = Some(j);
         child_joints[p].push(j);
     }
-    let roots: Vec<usize> = (0..robot.links.len())
-        .filter(|&l| parent_joint[l].is_none())
-        .collect();
+    let roots: Vec<usize> = (0..robot.links.len()).filter(|&l| parent_joint[l].is_none()).collect();
     if roots.len() != 1 {
         return Err(urdf_err(format!(
             "a URDF needs exactly one root link, found {}: [{}]",
@@ -493,10 +484,7 @@ fn build(xml: &str, path: &str, opts: &UrdfOptions) -> Result<Model> {
                 let t = find(parent).expect("the next chain joint hangs off this rigid body");
                 placement = t.compose(&pose(&b.joint(nj).origin));
             }
-            None => {
-                ee_in_last =
-                    find(ee).expect("the end-effector is rigidly attached to the last body")
-            }
+            None => ee_in_last = find(ee).expect("the end-effector is rigidly attached to the last body"),
         }
     }
     if !off_path_unsupported.is_empty() {
@@ -536,12 +524,7 @@ fn links_with_inertial(xml: &str) -> HashSet<String> {
     let mut i = 0;
     let mut depth = 0usize;
     let mut current: Option<String> = None;
-    let skip_to = |from: usize, end: &str| {
-        xml[from..]
-            .find(end)
-            .map(|k| from + k + end.len())
-            .unwrap_or(s.len())
-    };
+    let skip_to = |from: usize, end: &str| xml[from..].find(end).map(|k| from + k + end.len()).unwrap_or(s.len());
     while i < s.len() {
         if s[i] != b'<' {
             i += 1;
@@ -579,9 +562,7 @@ fn links_with_inertial(xml: &str) -> HashSet<String> {
             }
             let tag = &xml[i + 1..k.min(s.len())];
             let self_closing = tag.ends_with('/');
-            let name_end = tag
-                .find(|c: char| c.is_whitespace() || c == '/')
-                .unwrap_or(tag.len());
+            let name_end = tag.find(|c: char| c.is_whitespace() || c == '/').unwrap_or(tag.len());
             let name = &tag[..name_end];
             if depth == 1 && name == "link" {
                 current = attribute(tag, "name");

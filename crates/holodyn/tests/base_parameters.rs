@@ -13,11 +13,7 @@ use holodyn::{Data, Model};
 use nalgebra::{DMatrix, DVector};
 
 fn planar2(gravity: Option<Vec3>) -> Model {
-    planar(
-        &[PlanarLink::rod(0.7, 2.0), PlanarLink::rod(0.5, 1.3)],
-        gravity,
-    )
-    .unwrap()
+    planar(&[PlanarLink::rod(0.7, 2.0), PlanarLink::rod(0.5, 1.3)], gravity).unwrap()
 }
 
 /// Y_b β = Y Θ at fresh random states (Slotine–Li form, q̇_r ≠ q̇).
@@ -116,11 +112,7 @@ fn planar_two_link_count_matches_derivation() {
         bp.summary()
     );
 
-    let bp0 = base_parameters(
-        &planar2(Some(Vec3::zeros())),
-        &BaseParameterOptions::default(),
-    )
-    .unwrap();
+    let bp0 = base_parameters(&planar2(Some(Vec3::zeros())), &BaseParameterOptions::default()).unwrap();
     assert_eq!(bp0.rank, 4, "{}", bp0.summary());
     check_reduction(&planar2(None), &RegressorOptions::default(), 1);
 }
@@ -157,10 +149,7 @@ fn puma560_count_is_stable_and_reduction_exact() {
     check_reduction(&model, &RegressorOptions::default(), 2);
     check_reduction(&model, &RegressorOptions::ALL, 3);
     // deterministic for a given seed
-    assert_eq!(
-        bp,
-        base_parameters(&model, &BaseParameterOptions::default()).unwrap()
-    );
+    assert_eq!(bp, base_parameters(&model, &BaseParameterOptions::default()).unwrap());
 }
 
 #[test]
@@ -175,10 +164,7 @@ fn random_chain_reduction_with_friction() {
         },
     )
     .unwrap();
-    println!(
-        "random7: rank {} (with friction/armature {})",
-        plain.rank, all.rank
-    );
+    println!("random7: rank {} (with friction/armature {})", plain.rank, all.rank);
     // friction columns are never regrouped; joint 1's armature merges with link 1's inertia about axis 1
     assert_eq!(all.rank, plain.rank + 3 * 7 - 1, "{}", all.summary());
     check_reduction(&model, &RegressorOptions::default(), 4);

@@ -77,11 +77,7 @@ fn make_task(
 }
 
 fn planar2() -> Model {
-    planar(
-        &[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.2)],
-        None,
-    )
-    .unwrap()
+    planar(&[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.2)], None).unwrap()
 }
 
 /// A vertical wall x = 1.2 to the right of the planar arm; the normal
@@ -113,8 +109,7 @@ fn scaled(theta: &[f64], s: f64) -> Vec<f64> {
 fn run(model: &Model, surface: Arc<dyn Surface>, cfg: SimConfig, task: &Task) -> SimLog {
     let mut sim = Simulation::new(model, surface, cfg).unwrap();
     let mut log = sim.make_log(task.f_d.len() / sim.m());
-    sim.run(&task.q0, &task.qd0, &task.traj(), &mut log, None)
-        .unwrap();
+    sim.run(&task.q0, &task.qd0, &task.traj(), &mut log, None).unwrap();
     log
 }
 
@@ -150,10 +145,7 @@ fn check_lyapunov(log: &SimLog, dt: f64, what: &str) {
         "{what}: V {v0:.4e} -> {:.4e}, max ΔV = {worst_up:.2e}, max rel |dV/dt − V̇_pred| = {worst_rel:.2e}",
         log.v[k - 1]
     );
-    assert!(
-        worst_rel < 1e-3,
-        "{what}: dV/dt vs V̇_pred rel error {worst_rel:.3e}"
-    );
+    assert!(worst_rel < 1e-3, "{what}: dV/dt vs V̇_pred rel error {worst_rel:.3e}");
 }
 
 /// RMS over the rows from time `t0` of e_p (all components) and of f − f_d.
@@ -189,10 +181,7 @@ fn planar_wall_theorem_holds_with_50_percent_parameter_error() {
         // adapting remainder of Θ̃ drives the errors: e_p ≈ x_ps/k_p of a
         // few mm and e_f = −ė_F/k_F... of a few 10 mN on f_d = 10 N are the physics.
         let (ep, ef) = tail_errors(&log, 3.0);
-        let viol = log
-            .constraint_violation
-            .iter()
-            .fold(0.0f64, |a, b| a.max(*b));
+        let viol = log.constraint_violation.iter().fold(0.0f64, |a, b| a.max(*b));
         eprintln!("  tail RMS e_p = {ep:.3e} m, e_f = {ef:.3e} N, max |x_f| = {viol:.2e}");
         assert!(ep < 5e-3, "e_p RMS {ep}");
         assert!(ef < 0.2, "e_f RMS {ef}");
@@ -282,18 +271,10 @@ fn sampled_1khz_and_soft_surface_stay_close_to_continuous() {
     };
     let soft_sampled = run(&model, wall(), c, &task);
     let e_cont = tail_errors(&cont, 1.5);
-    for (name, log) in [
-        ("sampled", &sampled),
-        ("soft", &soft),
-        ("soft sampled", &soft_sampled),
-    ] {
+    for (name, log) in [("sampled", &sampled), ("soft", &soft), ("soft sampled", &soft_sampled)] {
         assert_eq!(log.status.status, Status::Ok, "{name}: {:?}", log.status);
         let e = tail_errors(log, 1.5);
-        let dq = log
-            .q
-            .iter()
-            .zip(&cont.q)
-            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        let dq = log.q.iter().zip(&cont.q).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
         eprintln!("{name}: tail RMS (e_p, e_f) = {e:.3?} vs continuous {e_cont:.3?}, max |q − q_cont| = {dq:.2e}");
         assert!(e.0 < e_cont.0 + 2e-3 && e.1 < e_cont.1 + 0.5, "{name}");
         assert!(dq < 1e-2, "{name}: {dq}");
@@ -342,8 +323,7 @@ fn puma_sphere_theorem_holds() {
     let mut data = Data::new(&model);
     holodyn::kinematics::forward_kinematics(&model, &mut data, &q_guess).unwrap();
     let e = data.ee.pos;
-    let sphere: Arc<dyn Surface> =
-        Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
+    let sphere: Arc<dyn Surface> = Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
     let mut cs = holodyn::constraint::ConstraintSpace::new(&model, sphere.clone()).unwrap();
     cs.update_kinematics(&model, &mut data, &q_guess).unwrap();
     let x_p0: Vec<f64> = cs.x_p().to_vec();
@@ -382,9 +362,7 @@ fn puma_sphere_theorem_holds() {
     // (1 % of f_d = 20 N) over the last 0.5 s.
     let (ep, ef) = tail_errors(&log, 1.5);
     let (ep_mid, _) = tail_errors(&log, 0.5);
-    eprintln!(
-        "  PUMA RMS e_p from 0.5 s = {ep_mid:.3e}, from 1.5 s = {ep:.3e} rad, e_f = {ef:.3e} N"
-    );
+    eprintln!("  PUMA RMS e_p from 0.5 s = {ep_mid:.3e}, from 1.5 s = {ep:.3e} rad, e_f = {ef:.3e} N");
     assert!(ep < 0.7 * ep_mid && ep < 2e-2 && ef < 0.2);
 }
 

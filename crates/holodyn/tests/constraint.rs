@@ -6,8 +6,8 @@
 use std::sync::Arc;
 
 use holodyn::constraint::{
-    e_f, project_onto_surface, solve_ik, wrap_angle, ConstraintSpace, Cylinder, Edge, FnSurface,
-    IkOptions, PlanarCircle, PlanarLine, Plane, Sphere, Surface,
+    e_f, project_onto_surface, solve_ik, wrap_angle, ConstraintSpace, Cylinder, Edge, FnSurface, IkOptions,
+    PlanarCircle, PlanarLine, Plane, Sphere, Surface,
 };
 use holodyn::kinematics::forward_kinematics;
 use holodyn::robots::{planar, puma560, PlanarLink};
@@ -48,11 +48,7 @@ fn add(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
 }
 
 fn planar2() -> Model {
-    planar(
-        &[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.5)],
-        None,
-    )
-    .unwrap()
+    planar(&[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.5)], None).unwrap()
 }
 
 fn planar3() -> Model {
@@ -88,14 +84,7 @@ fn cases() -> Vec<Case> {
         ),
         (
             "puma/edge",
-            Arc::new(
-                Edge::orthogonal(
-                    add(e, [0.0, 0.0, 1.0], 0.02),
-                    [1.0, 1.0, 0.2],
-                    [0.0, 0.0, 1.0],
-                )
-                .unwrap(),
-            ),
+            Arc::new(Edge::orthogonal(add(e, [0.0, 0.0, 1.0], 0.02), [1.0, 1.0, 0.2], [0.0, 0.0, 1.0]).unwrap()),
         ),
     ];
     for (label, s) in spatial {
@@ -115,12 +104,7 @@ fn cases() -> Vec<Case> {
         } else {
             ("planar3/line", "planar3/circle")
         };
-        out.push((
-            l1,
-            model.clone(),
-            Arc::new(line) as Arc<dyn Surface>,
-            q.clone(),
-        ));
+        out.push((l1, model.clone(), Arc::new(line) as Arc<dyn Surface>, q.clone()));
         out.push((l2, model, Arc::new(circle) as Arc<dyn Surface>, q));
     }
     out.into_iter()
@@ -140,12 +124,7 @@ fn cases() -> Vec<Case> {
 /// A random state near the case's configuration on the surface.
 fn state(case: &Case, rng: &mut Rng) -> (Vec<f64>, Vec<f64>) {
     let n = case.model.n();
-    let q: Vec<f64> = case
-        .q
-        .iter()
-        .zip(rng.vec(n, 0.02))
-        .map(|(a, b)| a + b)
-        .collect();
+    let q: Vec<f64> = case.q.iter().zip(rng.vec(n, 0.02)).map(|(a, b)| a + b).collect();
     (q, rng.vec(n, 1.0))
 }
 
@@ -246,10 +225,7 @@ fn orthogonality_condition_12_holds_and_violations_are_reported() {
     .unwrap();
     let err = bad.check_orthogonality(&[0.5, 0.5]).unwrap_err();
     let msg = err.to_string();
-    assert!(
-        msg.contains("leaning wall") && msg.contains("(12)"),
-        "{msg}"
-    );
+    assert!(msg.contains("leaning wall") && msg.contains("(12)"), "{msg}");
     let model = planar2();
     let mut cs = ConstraintSpace::new(&model, Arc::new(bad)).unwrap();
     let mut data = Data::new(&model);
@@ -272,11 +248,7 @@ fn p1_constraint_mass_matrix_is_symmetric_positive_definite() {
             assert!(eig.min() > 0.0, "{}: M_c eigenvalues {eig}", case.label);
             // and it is the congruence of M: J_cᵀ M_c J_c = M
             let back = cs.j_c().transpose() * mc * cs.j_c();
-            assert!(
-                rel_err(&back, cs.joint_mass_matrix()) < 1e-10,
-                "{}",
-                case.label
-            );
+            assert!(rel_err(&back, cs.joint_mass_matrix()) < 1e-10, "{}", case.label);
         }
     }
 }
@@ -315,8 +287,7 @@ fn p3_constraint_regressor_matches_model_side() {
             let mut data = Data::new(&case.model);
             cs.update(&case.model, &mut data, &q, &qd).unwrap();
             let (xd_r, xdd_r) = (rng.vec(n, 1.0), rng.vec(n, 2.0));
-            cs.update_regressor(&case.model, &mut data, &xd_r, &xdd_r)
-                .unwrap();
+            cs.update_regressor(&case.model, &mut data, &xd_r, &xdd_r).unwrap();
             let lhs = cs.y_c() * &theta;
             let mut rhs = vec![0.0; n];
             cs.reference_force(&xd_r, &xdd_r, &mut rhs).unwrap();
@@ -329,8 +300,7 @@ fn p3_constraint_regressor_matches_model_side() {
             );
             // with Ẋ_r = Ẋ_c the reference joint velocity is q̇
             let xd = cs.x_c_dot().to_vec();
-            cs.update_regressor(&case.model, &mut data, &xd, &xdd_r)
-                .unwrap();
+            cs.update_regressor(&case.model, &mut data, &xd, &xdd_r).unwrap();
             for i in 0..n {
                 assert!(
                     (cs.qd_r()[i] - qd[i]).abs() < 1e-9 * (1.0 + qd[i].abs()),
@@ -435,12 +405,7 @@ fn ik_lands_on_the_surface_and_a_tangential_target() {
         let base = evaluated(&case, &case.q, &vec![0.0; n]);
         // on the surface already
         for i in 0..m {
-            assert!(
-                base.x_c()[i].abs() < 1e-12,
-                "{}: x_f = {}",
-                case.label,
-                base.x_c()[i]
-            );
+            assert!(base.x_c()[i].abs() < 1e-12, "{}: x_f = {}", case.label, base.x_c()[i]);
         }
         // a tangential target a little away, from a perturbed guess
         let mut target = base.x_c().to_vec();
@@ -448,31 +413,15 @@ fn ik_lands_on_the_surface_and_a_tangential_target() {
             *t += 0.05 * rng.next() * if case.surface.is_angle(i) { 1.0 } else { 0.5 };
         }
         let guess: Vec<f64> = case.q.iter().map(|v| v + 0.05 * rng.next()).collect();
-        let sol = solve_ik(
-            &case.model,
-            case.surface.clone(),
-            &target,
-            &guess,
-            IkOptions::default(),
-        )
-        .unwrap_or_else(|e| panic!("{}: {e}", case.label));
-        assert!(
-            sol.residual <= 1e-10,
-            "{}: residual {}",
-            case.label,
-            sol.residual
-        );
+        let sol = solve_ik(&case.model, case.surface.clone(), &target, &guess, IkOptions::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", case.label));
+        assert!(sol.residual <= 1e-10, "{}: residual {}", case.label, sol.residual);
         let check = evaluated(&case, &sol.q, &vec![0.0; n]);
         for i in 0..n {
             let d = wrap_angle(check.x_c()[i] - target[i]);
             assert!(d.abs() < 1e-10, "{}: X_c[{i}] off by {d:.3e}", case.label);
         }
-        assert!(
-            sol.iterations < 50,
-            "{}: {} iterations",
-            case.label,
-            sol.iterations
-        );
+        assert!(sol.iterations < 50, "{}: {} iterations", case.label, sol.iterations);
     }
 }
 
@@ -493,15 +442,8 @@ fn ik_fails_cleanly_on_an_unreachable_target() {
         other => panic!("expected NoConvergence, got {other:?}"),
     }
     let model = planar2();
-    let circle: Arc<dyn Surface> =
-        Arc::new(PlanarCircle::new([10.0, 0.0], 1.0, TaskSpace::PlanarXY).unwrap());
-    let r = solve_ik(
-        &model,
-        circle,
-        &[0.0, 3.0],
-        &[0.4, 1.1],
-        IkOptions::default(),
-    );
+    let circle: Arc<dyn Surface> = Arc::new(PlanarCircle::new([10.0, 0.0], 1.0, TaskSpace::PlanarXY).unwrap());
+    let r = solve_ik(&model, circle, &[0.0, 3.0], &[0.4, 1.1], IkOptions::default());
     assert!(matches!(r, Err(Error::NoConvergence(_))), "{r:?}");
 }
 
@@ -516,10 +458,7 @@ fn singular_configurations_give_error_singular_not_nan() {
     let q = [0.3, -0.6, 0.4, 0.5, 0.0, -0.3];
     match cs.update(&puma, &mut data, &q, &[0.1; 6]) {
         Err(Error::Singular { what, detail }) => {
-            assert!(
-                what.contains("J_c") || what.contains("Euler"),
-                "{what}: {detail}"
-            )
+            assert!(what.contains("J_c") || what.contains("Euler"), "{what}: {detail}")
         }
         other => panic!("expected Error::Singular, got {other:?}"),
     }
@@ -527,8 +466,7 @@ fn singular_configurations_give_error_singular_not_nan() {
     assert!(cs.force_from_torque_vec(&[0.0; 6]).is_err());
     // planar 2-link fully stretched
     let model = planar2();
-    let line: Arc<dyn Surface> =
-        Arc::new(PlanarLine::new([1.8, 0.0], [1.0, 0.0], TaskSpace::PlanarXY).unwrap());
+    let line: Arc<dyn Surface> = Arc::new(PlanarLine::new([1.8, 0.0], [1.0, 0.0], TaskSpace::PlanarXY).unwrap());
     let mut cs = ConstraintSpace::new(&model, line).unwrap();
     let mut data = Data::new(&model);
     let r = cs.update(&model, &mut data, &[0.3, 0.0], &[0.1, 0.2]);

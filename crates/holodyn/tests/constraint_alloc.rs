@@ -55,19 +55,10 @@ fn setups() -> Vec<(Model, Arc<dyn Surface>, Vec<f64>)> {
         Arc::new(Plane::new([e.x, e.y, e.z - 0.03], [0.0, 0.3, 1.0]).unwrap()),
         Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.3).unwrap()),
         Arc::new(Cylinder::new([e.x + 0.14, e.y - 0.18, e.z], [0.1, 0.0, 1.0], 0.2).unwrap()),
-        Arc::new(
-            Edge::orthogonal([e.x, e.y, e.z + 0.02], [1.0, 1.0, 0.2], [0.0, 0.0, 1.0]).unwrap(),
-        ),
+        Arc::new(Edge::orthogonal([e.x, e.y, e.z + 0.02], [1.0, 1.0, 0.2], [0.0, 0.0, 1.0]).unwrap()),
     ];
-    let mut out: Vec<_> = spatial
-        .into_iter()
-        .map(|s| (puma.clone(), s, q.clone()))
-        .collect();
-    let p2 = planar(
-        &[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.5)],
-        None,
-    )
-    .unwrap();
+    let mut out: Vec<_> = spatial.into_iter().map(|s| (puma.clone(), s, q.clone())).collect();
+    let p2 = planar(&[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.5)], None).unwrap();
     let p3 = planar(
         &[
             PlanarLink::rod(0.8, 2.0),
@@ -89,10 +80,9 @@ fn setups() -> Vec<(Model, Arc<dyn Surface>, Vec<f64>)> {
     // start every case on its surface
     out.into_iter()
         .map(|(m, s, q)| {
-            let q =
-                holodyn::constraint::project_onto_surface(&m, s.clone(), &q, IkOptions::default())
-                    .map(|sol| sol.q)
-                    .unwrap_or(q);
+            let q = holodyn::constraint::project_onto_surface(&m, s.clone(), &q, IkOptions::default())
+                .map(|sol| sol.q)
+                .unwrap_or(q);
             (m, s, q)
         })
         .collect()
@@ -122,13 +112,7 @@ fn update_and_maps_do_not_allocate() {
             cs.reference_force(&xd_r, &xdd_r, &mut r)
         });
         res.unwrap();
-        assert_eq!(
-            allocs,
-            0,
-            "{} on {}: {allocs} allocations",
-            model.name,
-            surface.name()
-        );
+        assert_eq!(allocs, 0, "{} on {}: {allocs} allocations", model.name, surface.name());
     }
 }
 
@@ -143,16 +127,9 @@ fn regressor_does_not_allocate() {
         let mut data = Data::new(model);
         let (qd, xd_r, xdd_r) = (vec![0.3; n], vec![0.1; n], vec![-0.2; n]);
         cs.update(model, &mut data, q, &qd).unwrap();
-        cs.update_regressor(model, &mut data, &xd_r, &xdd_r)
-            .unwrap();
+        cs.update_regressor(model, &mut data, &xd_r, &xdd_r).unwrap();
         let (res, allocs) = count(|| cs.update_regressor(model, &mut data, &xd_r, &xdd_r));
         res.unwrap();
-        assert_eq!(
-            allocs,
-            0,
-            "{} on {}: {allocs} allocations",
-            model.name,
-            surface.name()
-        );
+        assert_eq!(allocs, 0, "{} on {}: {allocs} allocations", model.name, surface.name());
     }
 }

@@ -4,9 +4,7 @@
 mod common;
 use common::*;
 
-use holodyn::dynamics::{
-    bias, coriolis_matrix, forward_dynamics, gravity, mass_matrix, rnea, rnea_reference,
-};
+use holodyn::dynamics::{bias, coriolis_matrix, forward_dynamics, gravity, mass_matrix, rnea, rnea_reference};
 use holodyn::kinematics::{jacobian, jacobian_dot, jacobian_dot_times_velocity};
 use holodyn::robots::{planar, puma560, PlanarLink};
 use holodyn::{Data, Model};
@@ -49,21 +47,9 @@ fn random_chain(rng: &mut Rng, n: usize) -> Model {
     use holodyn::spatial::{rot_zyx, Inertia, Mat3, Transform, Vec3};
     let mut bodies = Vec::new();
     for i in 0..n {
-        let axis = Vec3::new(
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-        );
-        let r = rot_zyx(
-            rng.uniform(-3.0, 3.0),
-            rng.uniform(-1.5, 1.5),
-            rng.uniform(-3.0, 3.0),
-        );
-        let d = Vec3::new(
-            rng.uniform(0.1, 0.5),
-            rng.uniform(0.1, 0.5),
-            rng.uniform(0.1, 0.5),
-        );
+        let axis = Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+        let r = rot_zyx(rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5), rng.uniform(-3.0, 3.0));
+        let d = Vec3::new(rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.5));
         let i_com = r * Mat3::from_diagonal(&d) * r.transpose();
         bodies.push(holodyn::Body {
             name: format!("b{i}"),
@@ -75,24 +61,12 @@ fn random_chain(rng: &mut Rng, n: usize) -> Model {
             },
             axis,
             placement: Transform::from_xyz_rpy(
-                [
-                    rng.uniform(-0.4, 0.4),
-                    rng.uniform(-0.4, 0.4),
-                    rng.uniform(-0.4, 0.4),
-                ],
-                [
-                    rng.uniform(-3.0, 3.0),
-                    rng.uniform(-1.5, 1.5),
-                    rng.uniform(-3.0, 3.0),
-                ],
+                [rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4)],
+                [rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5), rng.uniform(-3.0, 3.0)],
             ),
             inertia: Inertia::from_com(
                 rng.uniform(0.5, 3.0),
-                Vec3::new(
-                    rng.uniform(-0.2, 0.2),
-                    rng.uniform(-0.2, 0.2),
-                    rng.uniform(-0.2, 0.2),
-                ),
+                Vec3::new(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2)),
                 i_com,
             ),
             limits: None,
@@ -125,8 +99,7 @@ fn planar_two_link_closed_form() {
         assert!(rel_err(&mass(&model, &mut data, &q), &m_ref) < 1e-13);
         // Spong's Christoffel form: h = −m2 l1 lc2 sin q2
         let h = -m2 * l1 * lc2 * s2;
-        let c_ref =
-            DMatrix::from_row_slice(2, 2, &[h * qd[1], h * (qd[0] + qd[1]), -h * qd[0], 0.0]);
+        let c_ref = DMatrix::from_row_slice(2, 2, &[h * qd[1], h * (qd[0] + qd[1]), -h * qd[0], 0.0]);
         assert!(rel_err(&coriolis(&model, &mut data, &q, &qd), &c_ref) < 1e-13);
         let c12 = (q[0] + q[1]).cos();
         let g_ref = [
@@ -193,18 +166,12 @@ fn mdot_minus_two_c_is_skew() {
             let q = rng.vec(n, -3.0, 3.0);
             let qd = rng.vec(n, -2.0, 2.0);
             let h = 1e-6;
-            let mdot = (mass(&model, &mut data, &axpy(&q, h, &qd))
-                - mass(&model, &mut data, &axpy(&q, -h, &qd)))
-                / (2.0 * h);
+            let mdot =
+                (mass(&model, &mut data, &axpy(&q, h, &qd)) - mass(&model, &mut data, &axpy(&q, -h, &qd))) / (2.0 * h);
             let c = coriolis(&model, &mut data, &q, &qd);
             let n_mat = &mdot - &c * 2.0;
-            let skew_err =
-                rel_err(&(&n_mat + n_mat.transpose()), &(&mdot * 0.0)) / mdot.abs().max().max(1.0);
-            assert!(
-                skew_err < 1e-7,
-                "{}: Ṁ − 2C not skew ({skew_err:e})",
-                model.name
-            );
+            let skew_err = rel_err(&(&n_mat + n_mat.transpose()), &(&mdot * 0.0)) / mdot.abs().max().max(1.0);
+            assert!(skew_err < 1e-7, "{}: Ṁ − 2C not skew ({skew_err:e})", model.name);
         }
     }
 }
@@ -223,9 +190,7 @@ fn coriolis_equals_christoffel_symbols_of_mass_matrix() {
             .map(|k| {
                 let mut e = vec![0.0; n];
                 e[k] = 1.0;
-                (mass(&model, &mut data, &axpy(&q, h, &e))
-                    - mass(&model, &mut data, &axpy(&q, -h, &e)))
-                    / (2.0 * h)
+                (mass(&model, &mut data, &axpy(&q, h, &e)) - mass(&model, &mut data, &axpy(&q, -h, &e))) / (2.0 * h)
             })
             .collect();
         let mut c_ref = DMatrix::zeros(n, n);
@@ -237,12 +202,7 @@ fn coriolis_equals_christoffel_symbols_of_mass_matrix() {
             }
         }
         let c = coriolis(&model, &mut data, &q, &qd);
-        assert!(
-            rel_err(&c, &c_ref) < 1e-7,
-            "{}: {}",
-            model.name,
-            rel_err(&c, &c_ref)
-        );
+        assert!(rel_err(&c, &c_ref) < 1e-7, "{}: {}", model.name, rel_err(&c, &c_ref));
         // and a wrong C (its transpose) would fail this test
         assert!(rel_err(&c.transpose(), &c_ref) > 1e-3);
     }
@@ -273,8 +233,8 @@ fn coriolis_times_qd_plus_gravity_equals_rnea_and_reference_pass() {
             assert!(rel_err_vec(&cq, &b) < 1e-12);
             let mut r = vec![0.0; n];
             rnea_reference(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &mut r).unwrap();
-            let want = &m * nalgebra::DVector::from_column_slice(&qdd_r)
-                + &c * nalgebra::DVector::from_column_slice(&qd_r);
+            let want =
+                &m * nalgebra::DVector::from_column_slice(&qdd_r) + &c * nalgebra::DVector::from_column_slice(&qd_r);
             let want: Vec<f64> = want.iter().zip(&g).map(|(a, b)| a + b).collect();
             assert!(rel_err_vec(&r, &want) < 1e-12);
         }
@@ -295,11 +255,7 @@ fn forward_dynamics_inverts_rnea() {
             rnea(&model, &mut data, &q, &qd, &qdd, &mut tau).unwrap();
             let mut back = vec![0.0; n];
             forward_dynamics(&model, &mut data, &q, &qd, &tau, &mut back).unwrap();
-            assert!(
-                rel_err_vec(&back, &qdd) < 1e-10,
-                "{}: {back:?} vs {qdd:?}",
-                model.name
-            );
+            assert!(rel_err_vec(&back, &qdd) < 1e-10, "{}: {back:?} vs {qdd:?}", model.name);
         }
     }
 }
@@ -357,10 +313,7 @@ fn bad_inputs_are_errors_not_panics() {
     let mut data = Data::new(&model);
     let mut tau = vec![0.0; 6];
     let err = rnea(&model, &mut data, &[0.0; 5], &[0.0; 6], &[0.0; 6], &mut tau).unwrap_err();
-    assert!(
-        err.to_string().contains("q: expected shape (6,), got (5,)"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("q: expected shape (6,), got (5,)"), "{err}");
     let err = rnea(
         &model,
         &mut data,
@@ -370,10 +323,7 @@ fn bad_inputs_are_errors_not_panics() {
         &mut tau,
     )
     .unwrap_err();
-    assert!(
-        err.to_string().contains("qd: entry 1 is not finite"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("qd: entry 1 is not finite"), "{err}");
     let other = planar(&[PlanarLink::rod(1.0, 1.0)], None).unwrap();
     assert!(rnea(&other, &mut data, &[0.0], &[0.0], &[0.0], &mut [0.0]).is_err());
 }

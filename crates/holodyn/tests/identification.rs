@@ -7,8 +7,8 @@ mod common;
 use holodyn::base_parameters::{base_parameters, BaseParameterOptions, Unidentifiability};
 use holodyn::dynamics::rnea;
 use holodyn::identification::{
-    exciting_trajectory, identify_base, identify_full, least_squares, predict_base,
-    stacked_regressor, LeastSquaresOptions,
+    exciting_trajectory, identify_base, identify_full, least_squares, predict_base, stacked_regressor,
+    LeastSquaresOptions,
 };
 use holodyn::prng::SplitMix64;
 use holodyn::regressor::RegressorOptions;
@@ -18,9 +18,7 @@ use holodyn::{Data, Model};
 const NOISE: f64 = 0.05; // N·m
 
 fn times(count: usize, t_end: f64) -> Vec<f64> {
-    (0..count)
-        .map(|k| t_end * k as f64 / count as f64)
-        .collect()
+    (0..count).map(|k| t_end * k as f64 / count as f64).collect()
 }
 
 fn simulate(model: &Model, qs: &[f64], qds: &[f64], qdds: &[f64]) -> Vec<f64> {
@@ -47,8 +45,7 @@ fn rms(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn log(model: &Model, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let (q, qd, qdd) =
-        exciting_trajectory(model.n(), 5, 0.1, 1.2, None, None, seed, &times(600, 10.0)).unwrap();
+    let (q, qd, qdd) = exciting_trajectory(model.n(), 5, 0.1, 1.2, None, None, seed, &times(600, 10.0)).unwrap();
     let tau = simulate(model, &q, &qd, &qdd);
     (q, qd, qdd, tau)
 }
@@ -61,16 +58,7 @@ fn base_parameter_round_trip_on_puma560() {
     let (q, qd, qdd, tau) = log(&model, 7);
     let mut rng = SplitMix64::new(99);
     let noisy: Vec<f64> = tau.iter().map(|t| t + NOISE * rng.normal()).collect();
-    let est = identify_base(
-        &model,
-        &bp,
-        &q,
-        &qd,
-        &qdd,
-        &noisy,
-        &LeastSquaresOptions::default(),
-    )
-    .unwrap();
+    let est = identify_base(&model, &bp, &q, &qd, &qdd, &noisy, &LeastSquaresOptions::default()).unwrap();
     println!(
         "cond {:.3e}, residual rms {:.4}",
         est.condition_number, est.residual_rms
@@ -99,16 +87,7 @@ fn base_parameter_round_trip_on_puma560() {
     println!("prediction rms error {err:.4} N m");
     assert!(err < 0.5 * NOISE, "prediction rms error {err}");
     // without noise the round trip is exact
-    let exact = identify_base(
-        &model,
-        &bp,
-        &q,
-        &qd,
-        &qdd,
-        &tau,
-        &LeastSquaresOptions::default(),
-    )
-    .unwrap();
+    let exact = identify_base(&model, &bp, &q, &qd, &qdd, &tau, &LeastSquaresOptions::default()).unwrap();
     for j in 0..bp.rank {
         assert!((exact.params[j] - beta_true[j]).abs() < 1e-6 * (1.0 + beta_true[j].abs()));
     }
@@ -133,10 +112,7 @@ fn swapped_regressor_column_fails_the_round_trip() {
     let pred = predict_base(&model, &bp, &est.params, &q2, &qd2, &qdd2).unwrap();
     let err = rms(&pred, &tau2);
     println!("swapped: worst z {worst:.1}, prediction rms {err:.3}");
-    assert!(
-        worst > 10.0 && err > 3.0 * NOISE,
-        "a wrong regressor went unnoticed"
-    );
+    assert!(worst > 10.0 && err > 3.0 * NOISE, "a wrong regressor went unnoticed");
 }
 
 #[test]
@@ -212,22 +188,14 @@ fn full_parameters_near_a_prior() {
     )
     .unwrap();
     assert!(est.condition_number.is_infinite() || est.condition_number > 1e8);
-    assert!(
-        est.residual_rms < 1.1 * NOISE,
-        "residual {}",
-        est.residual_rms
-    );
+    assert!(est.residual_rms < 1.1 * NOISE, "residual {}", est.residual_rms);
     // parameters with no effect stay exactly at the prior
     for u in bp
         .unidentifiable
         .iter()
         .filter(|u| u.kind == Unidentifiability::NoEffect)
     {
-        assert!(
-            (est.params[u.index] - theta0[u.index]).abs() < 1e-9,
-            "{}",
-            u.name
-        );
+        assert!((est.params[u.index] - theta0[u.index]).abs() < 1e-9, "{}", u.name);
     }
     // identify_full without a ridge is refused
     let none = LeastSquaresOptions::default();
@@ -272,7 +240,5 @@ fn exciting_trajectory_is_consistent_and_within_limits() {
             .unwrap()
             .0
     );
-    assert!(
-        exciting_trajectory(n, 4, 0.2, 2.0, Some(&[1.0, 1.0, 0.0]), Some(&limits), 3, &t).is_err()
-    );
+    assert!(exciting_trajectory(n, 4, 0.2, 2.0, Some(&[1.0, 1.0, 0.0]), Some(&limits), 3, &t).is_err());
 }

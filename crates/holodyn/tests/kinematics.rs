@@ -15,11 +15,7 @@ fn wrap(a: f64) -> f64 {
 fn euler_angles_round_trip() {
     let mut rng = Rng::new(11);
     for _ in 0..100 {
-        let (a, b, c) = (
-            rng.uniform(-3.1, 3.1),
-            rng.uniform(-1.5, 1.5),
-            rng.uniform(-3.1, 3.1),
-        );
+        let (a, b, c) = (rng.uniform(-3.1, 3.1), rng.uniform(-1.5, 1.5), rng.uniform(-3.1, 3.1));
         let e = holodyn::kinematics::euler_zyx(&rot_zyx(a, b, c));
         assert!((e[0] - a).abs() < 1e-12 && (e[1] - b).abs() < 1e-12 && (e[2] - c).abs() < 1e-12);
     }
@@ -29,11 +25,7 @@ fn euler_angles_round_trip() {
 fn analytic_jacobian_and_derivative_match_finite_differences() {
     let mut rng = Rng::new(12);
     let models = [
-        planar(
-            &[PlanarLink::rod(1.0, 1.0), PlanarLink::rod(0.8, 0.7)],
-            None,
-        )
-        .unwrap(),
+        planar(&[PlanarLink::rod(1.0, 1.0), PlanarLink::rod(0.8, 0.7)], None).unwrap(),
         planar(
             &[
                 PlanarLink::rod(1.0, 1.0),
@@ -93,23 +85,20 @@ fn euler_singularity_is_reported_not_nan() {
     // pitch the PUMA tool through β = ±π/2 with joint 5: coarse scan, then ternary search on |cos β|
     let model = puma560();
     let cos_beta = |q5: f64| {
-        model
-            .task_coordinates(&[0.0, 0.0, 0.0, 0.0, q5, 0.0])
-            .unwrap()[4]
+        model.task_coordinates(&[0.0, 0.0, 0.0, 0.0, q5, 0.0]).unwrap()[4]
             .cos()
             .abs()
     };
-    let best =
-        (0..400)
-            .map(|i| -3.1 + 6.2 * i as f64 / 400.0)
-            .fold((f64::INFINITY, 0.0), |b, x| {
-                let v = cos_beta(x);
-                if v < b.0 {
-                    (v, x)
-                } else {
-                    b
-                }
-            });
+    let best = (0..400)
+        .map(|i| -3.1 + 6.2 * i as f64 / 400.0)
+        .fold((f64::INFINITY, 0.0), |b, x| {
+            let v = cos_beta(x);
+            if v < b.0 {
+                (v, x)
+            } else {
+                b
+            }
+        });
     let (mut lo, mut hi) = (best.1 - 0.02, best.1 + 0.02);
     for _ in 0..200 {
         let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
@@ -124,7 +113,5 @@ fn euler_singularity_is_reported_not_nan() {
     let err = model.analytic_jacobian(&q).unwrap_err();
     assert!(err.to_string().contains("cos(beta)"), "{err}");
     // a regular pose nearby is fine
-    assert!(model
-        .analytic_jacobian(&[0.0, 0.0, 0.0, 0.0, q[4] + 0.3, 0.0])
-        .is_ok());
+    assert!(model.analytic_jacobian(&[0.0, 0.0, 0.0, 0.0, q[4] + 0.3, 0.0]).is_ok());
 }

@@ -7,8 +7,8 @@ use common::{max_abs, random_chain, random_vec};
 use holodyn::dynamics::{coriolis_matrix, gravity, mass_matrix, rnea, rnea_reference};
 use holodyn::prng::SplitMix64;
 use holodyn::regressor::{
-    joint_torque_regressor, joint_torque_regressor_batch, parameters_with_extras, regressor,
-    regressor_batch, regressor_with_options, RegressorOptions,
+    joint_torque_regressor, joint_torque_regressor_batch, parameters_with_extras, regressor, regressor_batch,
+    regressor_with_options, RegressorOptions,
 };
 use holodyn::robots::{planar, puma560, PlanarLink};
 use holodyn::{Data, Model};
@@ -16,11 +16,7 @@ use nalgebra::{DMatrix, DVector};
 
 fn models() -> Vec<Model> {
     vec![
-        planar(
-            &[PlanarLink::rod(0.7, 2.0), PlanarLink::rod(0.5, 1.3)],
-            None,
-        )
-        .unwrap(),
+        planar(&[PlanarLink::rod(0.7, 2.0), PlanarLink::rod(0.5, 1.3)], None).unwrap(),
         puma560(),
         random_chain(7, Some(3), 11),
     ]
@@ -95,11 +91,7 @@ fn joint_torque_regressor_equals_rnea() {
             let got = y_times(&y, &theta);
             let scale = 1.0 + max_abs(&tau);
             for i in 0..n {
-                assert!(
-                    (got[i] - tau[i]).abs() < 1e-10 * scale,
-                    "{}: row {i}",
-                    model.name
-                );
+                assert!((got[i] - tau[i]).abs() < 1e-10 * scale, "{}: row {i}", model.name);
             }
             // upper block-triangular: joint k feels no parameter of bodies before k
             for k in 0..n {
@@ -169,15 +161,7 @@ fn batch_matches_single_calls_row_major() {
                 assert_eq!(out[(s * n + k) * 10 * n + c], y[(k, c)]);
             }
         }
-        joint_torque_regressor(
-            &model,
-            &mut data,
-            &qs[r.clone()],
-            &qds[r.clone()],
-            &qdd_rs[r],
-            &mut y,
-        )
-        .unwrap();
+        joint_torque_regressor(&model, &mut data, &qs[r.clone()], &qds[r.clone()], &qdd_rs[r], &mut y).unwrap();
         for k in 0..n {
             for c in 0..10 * n {
                 assert_eq!(out_id[(s * n + k) * 10 * n + c], y[(k, c)]);
@@ -185,16 +169,7 @@ fn batch_matches_single_calls_row_major() {
         }
     }
     // shape errors are reported, not panics
-    assert!(regressor_batch(
-        &model,
-        &mut data,
-        &qs[..n + 1],
-        &qds,
-        &qd_rs,
-        &qdd_rs,
-        &mut out
-    )
-    .is_err());
+    assert!(regressor_batch(&model, &mut data, &qs[..n + 1], &qds, &qd_rs, &qdd_rs, &mut out).is_err());
     assert!(regressor_batch(&model, &mut data, &qs, &qds, &qd_rs, &qdd_rs, &mut out[1..]).is_err());
 }
 
@@ -244,9 +219,7 @@ fn friction_and_armature_columns() {
         assert_eq!(yv[(k, 10 * n + k)], qd[k]);
     }
     // wrong output shape is an error
-    assert!(
-        regressor_with_options(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &opts, &mut yv).is_err()
-    );
+    assert!(regressor_with_options(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &opts, &mut yv).is_err());
 }
 
 #[test]

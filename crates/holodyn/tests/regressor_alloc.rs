@@ -59,21 +59,11 @@ fn regressor_calls_do_not_allocate() {
     for _ in 0..10 {
         regressor(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &mut y).unwrap();
         joint_torque_regressor(&model, &mut data, &q, &qd, &qdd_r, &mut y).unwrap();
-        regressor_with_options(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &opts, &mut y_ext)
-            .unwrap();
-        regressor_batch_with_options(
-            &model, &mut data, &states, &states, &states, &states, &opts, &mut batch,
-        )
-        .unwrap();
-        joint_torque_regressor_batch(&model, &mut data, &states, &states, &states, &mut batch_id)
-            .unwrap();
+        regressor_with_options(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &opts, &mut y_ext).unwrap();
+        regressor_batch_with_options(&model, &mut data, &states, &states, &states, &states, &opts, &mut batch).unwrap();
+        joint_torque_regressor_batch(&model, &mut data, &states, &states, &states, &mut batch_id).unwrap();
     }
     let after = ALLOCS.load(Ordering::SeqCst);
-    assert_eq!(
-        after - before,
-        0,
-        "regressor calls allocated {} times",
-        after - before
-    );
+    assert_eq!(after - before, 0, "regressor calls allocated {} times", after - before);
     assert!(y.iter().all(|v| v.is_finite()));
 }

@@ -37,12 +37,7 @@ static GLOBAL: Counting = Counting;
 static WINDOW: Mutex<()> = Mutex::new(());
 
 /// A constant-force, slowly moving task of `steps` steps from the IK start.
-fn task(
-    model: &Model,
-    s: Arc<dyn Surface>,
-    q_guess: &[f64],
-    steps: usize,
-) -> (Vec<f64>, [Vec<f64>; 4]) {
+fn task(model: &Model, s: Arc<dyn Surface>, q_guess: &[f64], steps: usize) -> (Vec<f64>, [Vec<f64>; 4]) {
     let n = model.n();
     let m = s.m();
     let mut cs = holodyn::constraint::ConstraintSpace::new(model, s.clone()).unwrap();
@@ -50,9 +45,7 @@ fn task(
     cs.update_kinematics(model, &mut data, q_guess).unwrap();
     let mut target = cs.x_c().to_vec();
     target[..m].iter_mut().for_each(|x| *x = 0.0);
-    let q0 = solve_ik(model, s, &target, q_guess, IkOptions::default())
-        .unwrap()
-        .q;
+    let q0 = solve_ik(model, s, &target, q_guess, IkOptions::default()).unwrap().q;
     let p = n - m;
     let mut x = Vec::new();
     for k in 0..=steps {
@@ -69,20 +62,14 @@ fn task(
 #[test]
 fn a_whole_run_does_not_allocate() {
     let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
-    let p2 = planar(
-        &[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.2)],
-        None,
-    )
-    .unwrap();
-    let wall: Arc<dyn Surface> =
-        Arc::new(PlanarLine::new([1.2, 0.0], [-1.0, 0.0], TaskSpace::PlanarXY).unwrap());
+    let p2 = planar(&[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.2)], None).unwrap();
+    let wall: Arc<dyn Surface> = Arc::new(PlanarLine::new([1.2, 0.0], [-1.0, 0.0], TaskSpace::PlanarXY).unwrap());
     let puma = puma560();
     let qp = [0.3, -0.6, 0.4, 0.5, 0.8, -0.3];
     let mut data = Data::new(&puma);
     holodyn::kinematics::forward_kinematics(&puma, &mut data, &qp).unwrap();
     let e = data.ee.pos;
-    let sphere: Arc<dyn Surface> =
-        Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
+    let sphere: Arc<dyn Surface> = Arc::new(Sphere::new([e.x + 0.264, e.y + 0.198, e.z], 0.33).unwrap());
     let cases: Vec<(Model, Arc<dyn Surface>, Vec<f64>)> =
         vec![(p2, wall, vec![0.6, -1.0]), (puma, sphere, qp.to_vec())];
     let steps = 200;

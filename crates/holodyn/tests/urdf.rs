@@ -41,21 +41,13 @@ fn assert_same_dynamics(a: &Model, b: &Model, tol: f64) {
         rnea(a, &mut da, &q, &qd, &qdd, &mut ta).unwrap();
         rnea(b, &mut db, &q, &qd, &qdd, &mut tb).unwrap();
         for i in 0..n {
-            assert!(
-                (ta[i] - tb[i]).abs() < tol,
-                "tau[{i}]: {} vs {}",
-                ta[i],
-                tb[i]
-            );
+            assert!((ta[i] - tb[i]).abs() < tol, "tau[{i}]: {} vs {}", ta[i], tb[i]);
         }
         let (mut ma, mut mb) = (DMatrix::zeros(n, n), DMatrix::zeros(n, n));
         mass_matrix(a, &mut da, &q, &mut ma).unwrap();
         mass_matrix(b, &mut db, &q, &mut mb).unwrap();
         assert!((&ma - &mb).amax() < tol, "M differs:\n{ma}\n{mb}");
-        let (ea, eb) = (
-            ee_pose(a, &mut da, &q).unwrap(),
-            ee_pose(b, &mut db, &q).unwrap(),
-        );
+        let (ea, eb) = (ee_pose(a, &mut da, &q).unwrap(), ee_pose(b, &mut db, &q).unwrap());
         assert!((ea.pos - eb.pos).norm() < tol && (ea.rot - eb.rot).norm() < tol);
     }
 }
@@ -124,10 +116,7 @@ fn planar_two_link_matches_builtin() {
     assert_eq!(m.body_names(), vec!["link1", "link2"]);
     assert_eq!(m.bodies[0].limits, None, "continuous joints have no limits");
     assert_eq!(m.bodies[1].limits, Some((-2.0, 2.5)));
-    assert!(
-        (m.bodies[1].axis - Vec3::z()).norm() < 1e-15,
-        "axis is normalised"
-    );
+    assert!((m.bodies[1].axis - Vec3::z()).norm() < 1e-15, "axis is normalised");
     // masses and inertias arrive (urdf-rs once read them as zero)
     assert_eq!(m.bodies[0].inertia.mass, 2.5);
     assert_eq!(m.bodies[1].inertia.mass, 1.25);
@@ -276,10 +265,7 @@ fn fixed_joint_split_link_matches_hand_merged_body() {
     let place1 = Transform::new(r_m * r_o1, p_m + r_m * p_o1);
     let place2 = Transform::new(r_f * r_o2, p_f + r_f * p_o2);
     let place3 = Transform::new(Mat3::identity(), Vec3::new(0.0, 0.1, 0.3));
-    let tool = Transform::new(
-        rpy(0.0, std::f64::consts::FRAC_PI_2, 0.0),
-        Vec3::new(0.0, 0.0, 0.2),
-    );
+    let tool = Transform::new(rpy(0.0, std::f64::consts::FRAC_PI_2, 0.0), Vec3::new(0.0, 0.0, 0.2));
     let body = |name: &str, joint: &str, kind, axis, placement, inertia, limits| Body {
         name: name.into(),
         joint_name: joint.into(),
@@ -292,15 +278,7 @@ fn fixed_joint_split_link_matches_hand_merged_body() {
     let reference = Model::new(
         "hand",
         vec![
-            body(
-                "a1",
-                "j1",
-                JointKind::Revolute,
-                Vec3::z(),
-                place1,
-                body1,
-                (-3.0, 3.0),
-            ),
+            body("a1", "j1", JointKind::Revolute, Vec3::z(), place1, body1, (-3.0, 3.0)),
             body(
                 "b",
                 "j2",
@@ -310,15 +288,7 @@ fn fixed_joint_split_link_matches_hand_merged_body() {
                 body2,
                 (-0.1, 0.4),
             ),
-            body(
-                "c",
-                "j3",
-                JointKind::Revolute,
-                Vec3::y(),
-                place3,
-                body3,
-                (-1.0, 1.0),
-            ),
+            body("c", "j3", JointKind::Revolute, Vec3::y(), place3, body3, (-1.0, 1.0)),
         ],
         Vec3::new(0.0, 0.0, -9.81),
         "tool0",
@@ -468,20 +438,14 @@ fn off_path_moving_joint_without_lock_is_an_error_naming_it() {
     // default end-effector is ambiguous here: the message lists the candidates
     let r = reason(from_urdf_str(&gripper("0.05"), &UrdfOptions::default()).unwrap_err());
     assert!(
-        r.contains("tcp")
-            && r.contains("left")
-            && r.contains("right")
-            && r.contains("end_effector"),
+        r.contains("tcp") && r.contains("left") && r.contains("right") && r.contains("end_effector"),
         "{r}"
     );
 }
 
 #[test]
 fn floating_joint_on_path_is_an_error_naming_it() {
-    let xml = PLANAR.replace(
-        r#"name="joint1" type="continuous""#,
-        r#"name="joint1" type="floating""#,
-    );
+    let xml = PLANAR.replace(r#"name="joint1" type="continuous""#, r#"name="joint1" type="floating""#);
     let r = reason(from_urdf_str(&xml, &UrdfOptions::default()).unwrap_err());
     assert!(r.contains("joint1") && r.contains("floating"), "{r}");
 }
@@ -519,10 +483,7 @@ fn unknown_names_list_the_known_ones() {
     match from_urdf_str(PLANAR, &opts).unwrap_err() {
         Error::UnknownName { name, known, .. } => {
             assert_eq!(name, "joint9");
-            assert!(
-                known.contains("joint1") && known.contains("tool_joint"),
-                "{known}"
-            );
+            assert!(known.contains("joint1") && known.contains("tool_joint"), "{known}");
         }
         other => panic!("expected UnknownName, got {other:?}"),
     }
@@ -532,11 +493,7 @@ fn unknown_names_list_the_known_ones() {
 fn missing_inertial_on_a_moving_link_is_an_error_but_explicit_zero_mass_is_not() {
     let start = PLANAR.find("<link name=\"link2\">").unwrap();
     let end = start + PLANAR[start..].find("</link>").unwrap() + "</link>".len();
-    let missing = format!(
-        "{}<link name=\"link2\"/>{}",
-        &PLANAR[..start],
-        &PLANAR[end..]
-    );
+    let missing = format!("{}<link name=\"link2\"/>{}", &PLANAR[..start], &PLANAR[end..]);
     let r = reason(from_urdf_str(&missing, &UrdfOptions::default()).unwrap_err());
     assert!(r.contains("link2") && r.contains("<inertial>"), "{r}");
     // the tool link merged into link2 has no inertial either; an explicit zero is fine
@@ -551,13 +508,7 @@ fn unreadable_file_and_malformed_xml() {
         Error::File { path, .. } => assert_eq!(path, "/nonexistent/holodyn/robot.urdf"),
         other => panic!("expected Error::File, got {other:?}"),
     }
-    let r = reason(
-        from_urdf_str(
-            "<robot name=\"x\"><link name=\"a\"></robot>",
-            &UrdfOptions::default(),
-        )
-        .unwrap_err(),
-    );
+    let r = reason(from_urdf_str("<robot name=\"x\"><link name=\"a\"></robot>", &UrdfOptions::default()).unwrap_err());
     assert!(!r.is_empty());
     // a link with two parents
     let two = PLANAR.replace(
@@ -619,19 +570,13 @@ fn ur5_structure() {
     assert_eq!(m.bodies[5].name, "wrist_3_link");
     // moving links' masses in ur5_robot.urdf (base_link's 4.0 kg stays on the base)
     let expected = 3.7 + 8.393 + 2.275 + 1.219 + 1.219 + 0.1879;
-    assert!(
-        (m.total_mass() - expected).abs() < 1e-12,
-        "{}",
-        m.total_mass()
-    );
+    assert!((m.total_mass() - expected).abs() < 1e-12, "{}", m.total_mass());
 }
 
 #[test]
 fn panda_structure_with_locked_fingers() {
     let Some(path) = robot_file("panda_description/urdf/panda.urdf") else {
-        eprintln!(
-            "note: example-robot-data not found; panda_structure_with_locked_fingers skipped"
-        );
+        eprintln!("note: example-robot-data not found; panda_structure_with_locked_fingers skipped");
         return;
     };
     let mut opts = UrdfOptions {
@@ -646,25 +591,10 @@ fn panda_structure_with_locked_fingers() {
         r.contains("panda_finger_joint1") && r.contains("panda_finger_joint2"),
         "{r}"
     );
-    opts.locked_joints = vec![
-        ("panda_finger_joint1".into(), 0.0),
-        ("panda_finger_joint2".into(), 0.0),
-    ];
+    opts.locked_joints = vec![("panda_finger_joint1".into(), 0.0), ("panda_finger_joint2".into(), 0.0)];
     let m = from_urdf_file(&path, &opts).unwrap();
     assert_eq!(m.n(), 7);
     assert_eq!(m.end_effector, "panda_hand_tcp");
-    let expected = 4.970684
-        + 0.646926
-        + 3.228604
-        + 3.587895
-        + 1.225946
-        + 1.666555
-        + 0.735522
-        + 0.73
-        + 2.0 * 0.015;
-    assert!(
-        (m.total_mass() - expected).abs() < 1e-12,
-        "{}",
-        m.total_mass()
-    );
+    let expected = 4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 + 0.735522 + 0.73 + 2.0 * 0.015;
+    assert!((m.total_mass() - expected).abs() < 1e-12, "{}", m.total_mass());
 }

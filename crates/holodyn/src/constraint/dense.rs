@@ -115,13 +115,7 @@ pub(crate) fn norm1(a: &DMatrix<f64>) -> f64 {
 /// C ← α A B + β C. Square A of size 2, 3 or 6 (every task space) goes
 /// through nalgebra's fixed-size, fully unrolled products, one column of B at
 /// a time; other shapes through a plain column-major loop.
-pub(crate) fn gemm(
-    c: &mut DMatrix<f64>,
-    alpha: f64,
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    beta: f64,
-) {
+pub(crate) fn gemm(c: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, b: &DMatrix<f64>, beta: f64) {
     let (m, kdim, ncols) = (a.nrows(), a.ncols(), b.ncols());
     assert!(kdim == b.nrows() && c.nrows() == m && c.ncols() == ncols);
     match (m, kdim) {

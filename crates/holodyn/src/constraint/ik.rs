@@ -120,11 +120,7 @@ impl ConstraintSpace {
         let residual = |cs: &ConstraintSpace, e: &mut [f64]| -> f64 {
             for i in 0..n {
                 let d = cs.x_c()[i] - target[i];
-                e[i] = if surface.is_angle(i) {
-                    wrap_angle(d)
-                } else {
-                    d
-                };
+                e[i] = if surface.is_angle(i) { wrap_angle(d) } else { d };
             }
             e.iter().map(|v| v * v).sum::<f64>().sqrt()
         };
@@ -181,8 +177,7 @@ impl ConstraintSpace {
             }
             if !accepted {
                 lambda = if lambda > 0.0 { lambda * 4.0 } else { 1e-9 };
-                let tiny =
-                    step.iter().map(|v| v * v).sum::<f64>().sqrt() <= 1e-15 * (1.0 + norm(&q));
+                let tiny = step.iter().map(|v| v * v).sum::<f64>().sqrt() <= 1e-15 * (1.0 + norm(&q));
                 if lambda > LAMBDA_MAX || (solved && tiny) {
                     break;
                 }

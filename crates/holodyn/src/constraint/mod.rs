@@ -15,6 +15,6 @@ pub mod surface;
 pub use ik::{project_onto_surface, solve_ik, wrap_angle, IkOptions, IkSolution};
 pub use space::{e_f, ConstraintSpace, JC_COND_MAX};
 pub use surface::{
-    orthogonality_residual, Cylinder, Edge, FnSurface, JacDotFn, JacFn, PhiFn, PlanarCircle,
-    PlanarLine, Plane, Sphere, Surface, ORTHOGONALITY_TOL,
+    orthogonality_residual, Cylinder, Edge, FnSurface, JacDotFn, JacFn, PhiFn, PlanarCircle, PlanarLine, Plane, Sphere,
+    Surface, ORTHOGONALITY_TOL,
 };

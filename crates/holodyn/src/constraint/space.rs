@@ -21,8 +21,8 @@ use crate::data::Data;
 use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_after_fk, rnea_after_fk};
 use crate::error::{check_vector, Error, Result};
 use crate::kinematics::{
-    analytic_jacobian_after_jac, analytic_jacobian_dot_after_jac, fill_jacobians_after_fk,
-    fk_unchecked, jacobian_after_fk, task_coordinates_after_fk,
+    analytic_jacobian_after_jac, analytic_jacobian_dot_after_jac, fill_jacobians_after_fk, fk_unchecked,
+    jacobian_after_fk, task_coordinates_after_fk,
 };
 use crate::model::{Model, TaskSpace, PARAMS_PER_BODY};
 
@@ -214,8 +214,7 @@ impl ConstraintSpace {
             self.x_c_dot[i] = xd;
         }
         // J̇_c = J̇_φ J_a + J_φ J̇_a
-        self.surface
-            .eval_dot(&self.p, &self.p_dot, &mut self.j_phi_dot)?;
+        self.surface.eval_dot(&self.p, &self.p_dot, &mut self.j_phi_dot)?;
         gemm(&mut self.j_c_dot, 1.0, &self.j_phi_dot, &self.j_a, 0.0);
         gemm(&mut self.j_c_dot, 1.0, &self.j_phi, &self.j_a_dot, 1.0);
         self.stage = Stage::Motion;
@@ -256,14 +255,7 @@ impl ConstraintSpace {
 
         // joint-space C (Christoffel) and G
         coriolis_matrix_after_fk(model, data, qd, &mut self.c_joint);
-        rnea_after_fk(
-            model,
-            data,
-            &self.zeros,
-            &self.zeros,
-            true,
-            &mut self.g_joint,
-        );
+        rnea_after_fk(model, data, &self.zeros, &self.zeros, true, &mut self.g_joint);
 
         // C_c = J_c⁻ᵀ (C − M J_c⁻¹ J̇_c) J_c⁻¹
         gemm(&mut self.tmp_a, 1.0, &self.j_c_inv, &self.j_c_dot, 0.0);
@@ -285,13 +277,7 @@ impl ConstraintSpace {
     /// Ȳ_c Θ = M_c Ẍ_r + C_c Ẋ_r + G_c ([P3]). Read it with
     /// [`ConstraintSpace::y_c`]. A separate call from `update` so that the
     /// regressor is paid for only when the adaptive law needs it.
-    pub fn update_regressor(
-        &mut self,
-        model: &Model,
-        data: &mut Data,
-        xd_r: &[f64],
-        xdd_r: &[f64],
-    ) -> Result<()> {
+    pub fn update_regressor(&mut self, model: &Model, data: &mut Data, xd_r: &[f64], xdd_r: &[f64]) -> Result<()> {
         if self.stage < Stage::Motion {
             return Err(not_ready("update_regressor"));
         }
@@ -301,14 +287,7 @@ impl ConstraintSpace {
         self.reference_joint_motion(xd_r, xdd_r);
         // data may have been used for another state since update(): redo FK for q
         fk_unchecked(model, data, &self.q);
-        crate::regressor::regressor_after_fk(
-            model,
-            data,
-            &self.qd,
-            &self.qd_r,
-            &self.qdd_r,
-            &mut self.y,
-        );
+        crate::regressor::regressor_after_fk(model, data, &self.qd, &self.qd_r, &self.qdd_r, &mut self.y);
         // Ȳ_c = J_c⁻ᵀ Y with the explicit inverse of the last update (one product,
         // cheaper than 10n triangular solves)
         gemm_tn(&mut self.y_c, &self.j_c_inv, &self.y);
@@ -405,13 +384,7 @@ impl ConstraintSpace {
     }
 
     /// Allocating [`ConstraintSpace::update_regressor`]: returns a copy of Ȳ_c.
-    pub fn regressor(
-        &mut self,
-        model: &Model,
-        data: &mut Data,
-        xd_r: &[f64],
-        xdd_r: &[f64],
-    ) -> Result<DMatrix<f64>> {
+    pub fn regressor(&mut self, model: &Model, data: &mut Data, xd_r: &[f64], xdd_r: &[f64]) -> Result<DMatrix<f64>> {
         self.update_regressor(model, data, xd_r, xdd_r)?;
         Ok(self.y_c.clone())
     }
@@ -449,10 +422,7 @@ impl ConstraintSpace {
         lu_inverse(&self.lu, &self.piv, &mut self.j_c_inv);
         self.cond = norm1(&self.j_c) * norm1(&self.j_c_inv);
         if !(self.cond <= JC_COND_MAX) {
-            return Err(self.singular(format!(
-                "cond_1(J_c) = {:.3e} > {JC_COND_MAX:.0e}",
-                self.cond
-            )));
+            return Err(self.singular(format!("cond_1(J_c) = {:.3e} > {JC_COND_MAX:.0e}", self.cond)));
         }
         Ok(())
     }

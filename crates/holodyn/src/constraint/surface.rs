@@ -77,11 +77,7 @@ pub fn orthogonality_residual(j_phi: &DMatrix<f64>, m: usize) -> f64 {
                 nk += b * b;
             }
             let denom = (ni * nk).sqrt();
-            let r = if denom > 0.0 {
-                dot.abs() / denom
-            } else {
-                f64::INFINITY
-            };
+            let r = if denom > 0.0 { dot.abs() / denom } else { f64::INFINITY };
             if !(r <= worst) {
                 worst = r;
             }
@@ -123,19 +119,14 @@ fn unit3(name: &str, v: [f64; 3]) -> Result<Vec3> {
     let v = vec3(name, v)?;
     let norm = v.norm();
     if !(norm > 1e-12) {
-        return Err(Error::Invalid(format!(
-            "{name} {:?} has zero length",
-            v.as_slice()
-        )));
+        return Err(Error::Invalid(format!("{name} {:?} has zero length", v.as_slice())));
     }
     Ok(v / norm)
 }
 
 fn positive(name: &str, r: f64) -> Result<f64> {
     if !(r > 0.0) || !r.is_finite() {
-        return Err(Error::Invalid(format!(
-            "{name} must be finite and > 0, got {r}"
-        )));
+        return Err(Error::Invalid(format!("{name} must be finite and > 0, got {r}")));
     }
     Ok(r)
 }
@@ -143,11 +134,7 @@ fn positive(name: &str, r: f64) -> Result<f64> {
 /// A unit vector perpendicular to the unit vector `n`: world x projected onto
 /// the plane ⟂ n, or world y when n is nearly along x.
 fn perpendicular(n: &Vec3) -> Vec3 {
-    let a = if n.x.abs() < 0.9 {
-        Vec3::x()
-    } else {
-        Vec3::y()
-    };
+    let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
     (a - n * a.dot(n)).normalize()
 }
 
@@ -191,9 +178,7 @@ fn polar(name: &str, a: f64, b: f64, da: f64, db: f64) -> Result<Polar> {
     if !(rho > 1e-12) {
         return Err(Error::Singular {
             what: format!("surface '{name}' coordinates"),
-            detail: format!(
-                "the angle coordinate is undefined on the axis (radial distance {rho:.3e})"
-            ),
+            detail: format!("the angle coordinate is undefined on the axis (radial distance {rho:.3e})"),
         });
     }
     let rd = a * da + b * db; // ρ ρ̇
@@ -202,14 +187,8 @@ fn polar(name: &str, a: f64, b: f64, da: f64, db: f64) -> Result<Polar> {
         theta: b.atan2(a),
         g_rho: [a / rho, b / rho],
         g_theta: [-b / r2, a / r2],
-        dg_rho: [
-            da / rho - a * rd / (rho * r2),
-            db / rho - b * rd / (rho * r2),
-        ],
-        dg_theta: [
-            -db / r2 + 2.0 * b * rd / (r2 * r2),
-            da / r2 - 2.0 * a * rd / (r2 * r2),
-        ],
+        dg_rho: [da / rho - a * rd / (rho * r2), db / rho - b * rd / (rho * r2)],
+        dg_theta: [-db / r2 + 2.0 * b * rd / (r2 * r2), da / r2 - 2.0 * a * rd / (r2 * r2)],
     })
 }
 
@@ -243,9 +222,7 @@ impl Plane {
         let t = vec3("plane tangent", tangent)?;
         let u = t - n * t.dot(&n);
         if !(u.norm() > 1e-9 * t.norm().max(1e-300)) {
-            return Err(Error::Invalid(
-                "plane tangent is parallel to the normal".into(),
-            ));
+            return Err(Error::Invalid("plane tangent is parallel to the normal".into()));
         }
         Self::build(point, n, u.normalize())
     }
@@ -427,13 +404,7 @@ impl Cylinder {
     }
     fn polar(&self, p: &[f64], v: &Vec3) -> Result<(Vec3, Polar)> {
         let d = pos3(p) - self.point;
-        let pol = polar(
-            "cylinder",
-            self.u.dot(&d),
-            self.w.dot(&d),
-            self.u.dot(v),
-            self.w.dot(v),
-        )?;
+        let pol = polar("cylinder", self.u.dot(&d), self.w.dot(&d), self.u.dot(v), self.w.dot(v))?;
         Ok((d, pol))
     }
 }
@@ -464,16 +435,8 @@ impl Surface for Cylinder {
         check_args(self, p, p_dot.len(), j_dot)?;
         j_dot.fill(0.0);
         let (_, pol) = self.polar(p, &pos3(p_dot))?;
-        set_row3(
-            j_dot,
-            0,
-            &(-(self.u * pol.dg_rho[0] + self.w * pol.dg_rho[1])),
-        );
-        set_row3(
-            j_dot,
-            1,
-            &(self.u * pol.dg_theta[0] + self.w * pol.dg_theta[1]),
-        );
+        set_row3(j_dot, 0, &(-(self.u * pol.dg_rho[0] + self.w * pol.dg_rho[1])));
+        set_row3(j_dot, 1, &(self.u * pol.dg_theta[0] + self.w * pol.dg_theta[1]));
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
@@ -684,13 +647,7 @@ impl Surface for PlanarCircle {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         planar_orientation(self.dim, p, x_c, j);
-        let pol = polar(
-            "planar circle",
-            p[0] - self.centre[0],
-            p[1] - self.centre[1],
-            0.0,
-            0.0,
-        )?;
+        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1], 0.0, 0.0)?;
         x_c[0] = self.radius - pol.rho;
         x_c[1] = pol.theta;
         for c in 0..2 {

@@ -40,10 +40,7 @@ pub fn rel_err(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
 
 pub fn rel_err_vec(a: &[f64], b: &[f64]) -> f64 {
     let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / scale
+    a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
 }
 
 // Random physically valid serial chains and random states.
@@ -57,11 +54,7 @@ use holodyn::{Body, JointKind, Model};
 /// (principal moments from random point-mass-like distributions, random rotation).
 pub fn random_inertia(rng: &mut SplitMix64) -> Inertia {
     let m = rng.uniform(0.5, 5.0);
-    let c = Vec3::new(
-        rng.uniform(-0.2, 0.2),
-        rng.uniform(-0.2, 0.2),
-        rng.uniform(-0.2, 0.2),
-    );
+    let c = Vec3::new(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2));
     // second moments of mass along principal axes → principal inertias obey the triangle inequality
     let s = [
         rng.uniform(0.001, 0.05),
@@ -69,11 +62,7 @@ pub fn random_inertia(rng: &mut SplitMix64) -> Inertia {
         rng.uniform(0.001, 0.05),
     ];
     let d = Vec3::new(m * (s[1] + s[2]), m * (s[0] + s[2]), m * (s[0] + s[1]));
-    let r = rot_zyx(
-        rng.uniform(-3.0, 3.0),
-        rng.uniform(-1.5, 1.5),
-        rng.uniform(-3.0, 3.0),
-    );
+    let r = rot_zyx(rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5), rng.uniform(-3.0, 3.0));
     Inertia::from_com(m, c, r * Mat3::from_diagonal(&d) * r.transpose())
 }
 
@@ -83,22 +72,10 @@ pub fn random_chain(n: usize, prismatic: Option<usize>, seed: u64) -> Model {
     let mut rng = SplitMix64::new(seed);
     let bodies = (0..n)
         .map(|i| {
-            let axis = Vec3::new(
-                rng.uniform(-1.0, 1.0),
-                rng.uniform(-1.0, 1.0),
-                rng.uniform(-1.0, 1.0),
-            );
+            let axis = Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
             let placement = Transform::from_xyz_rpy(
-                [
-                    rng.uniform(-0.4, 0.4),
-                    rng.uniform(-0.4, 0.4),
-                    rng.uniform(-0.4, 0.4),
-                ],
-                [
-                    rng.uniform(-3.0, 3.0),
-                    rng.uniform(-1.5, 1.5),
-                    rng.uniform(-3.0, 3.0),
-                ],
+                [rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4)],
+                [rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5), rng.uniform(-3.0, 3.0)],
             );
             Body {
                 name: format!("b{i}"),
