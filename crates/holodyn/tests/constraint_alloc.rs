@@ -6,9 +6,7 @@
 //! The constraint-space regressor Ȳ_c (`update_regressor`) is counted in its
 //! own test.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use holodyn::constraint::{
     ConstraintSpace, Cylinder, Edge, IkOptions, PlanarCircle, PlanarLine, Plane, Sphere, Surface,
@@ -16,34 +14,9 @@ use holodyn::constraint::{
 use holodyn::robots::{planar, puma560, PlanarLink};
 use holodyn::{Data, Model, TaskSpace};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, s) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Serialises the counted windows of the tests in this file.
-static WINDOW: Mutex<()> = Mutex::new(());
-
-fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = ALLOCS.load(Ordering::SeqCst);
-    let r = f();
-    (r, ALLOCS.load(Ordering::SeqCst) - before)
-}
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::*;
 
 fn setups() -> Vec<(Model, Arc<dyn Surface>, Vec<f64>)> {
     let puma = puma560();
@@ -91,7 +64,7 @@ fn setups() -> Vec<(Model, Arc<dyn Surface>, Vec<f64>)> {
 #[test]
 fn update_and_maps_do_not_allocate() {
     // hold the window for the whole test: the other test's setup must not allocate while we count
-    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
+    let _guard = window();
     let cases = setups();
     for (model, surface, q) in &cases {
         let n = model.n();
@@ -119,7 +92,7 @@ fn update_and_maps_do_not_allocate() {
 #[test]
 fn regressor_does_not_allocate() {
     // hold the window for the whole test: the other test's setup must not allocate while we count
-    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
+    let _guard = window();
     let cases = setups();
     for (model, surface, q) in &cases {
         let n = model.n();

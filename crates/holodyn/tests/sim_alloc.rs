@@ -3,9 +3,8 @@
 //! system one; the test holds a mutex through setup and the counted window so
 //! no other test thread of this binary allocates meanwhile.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
 
 use holodyn::constraint::{solve_ik, IkOptions, PlanarLine, Sphere, Surface};
 use holodyn::contact::ContactModel;
@@ -14,27 +13,9 @@ use holodyn::robots::{planar, puma560, PlanarLink};
 use holodyn::sim::{Mode, SimConfig, Simulation, Status, Trajectory};
 use holodyn::{Data, Model, TaskSpace};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, s) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-static WINDOW: Mutex<()> = Mutex::new(());
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::*;
 
 /// A constant-force, slowly moving task of `steps` steps from the IK start.
 fn task(model: &Model, s: Arc<dyn Surface>, q_guess: &[f64], steps: usize) -> (Vec<f64>, [Vec<f64>; 4]) {
@@ -61,7 +42,7 @@ fn task(model: &Model, s: Arc<dyn Surface>, q_guess: &[f64], steps: usize) -> (V
 
 #[test]
 fn a_whole_run_does_not_allocate() {
-    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
+    let _guard = window();
     let p2 = planar(&[PlanarLink::rod(1.0, 2.0), PlanarLink::rod(0.8, 1.2)], None).unwrap();
     let wall: Arc<dyn Surface> = Arc::new(PlanarLine::new([1.2, 0.0], [-1.0, 0.0], TaskSpace::PlanarXY).unwrap());
     let puma = puma560();
