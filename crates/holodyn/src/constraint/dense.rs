@@ -67,28 +67,6 @@ pub(crate) fn lu_solve(lu: &DMatrix<f64>, piv: &[usize], x: &mut [f64]) {
     }
 }
 
-/// Solves Aᵀ x = b in place (Aᵀ = Uᵀ Lᵀ P).
-pub(crate) fn lu_solve_transpose(lu: &DMatrix<f64>, piv: &[usize], x: &mut [f64]) {
-    let n = lu.nrows();
-    for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= lu[(k, i)] * x[k];
-        }
-        x[i] = s / lu[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in (i + 1)..n {
-            s -= lu[(k, i)] * x[k];
-        }
-        x[i] = s;
-    }
-    for k in (0..n).rev() {
-        x.swap(k, piv[k]);
-    }
-}
-
 /// Writes A⁻¹ into `inv` from the factors.
 pub(crate) fn lu_inverse(lu: &DMatrix<f64>, piv: &[usize], inv: &mut DMatrix<f64>) {
     let n = lu.nrows();
@@ -181,4 +159,41 @@ fn fixed_columns<const N: usize, const T: bool>(
             }
         }
     }
+}
+
+/// A⁻¹ into `inv` for a square A of size 2, 3 or 6 through nalgebra's
+/// fixed-size (stack, unrolled) inversion. `None` for other sizes; `Some(false)`
+/// when A is exactly singular.
+pub(crate) fn inverse_fixed(a: &DMatrix<f64>, inv: &mut DMatrix<f64>) -> Option<bool> {
+    fn go<const N: usize>(a: &DMatrix<f64>, inv: &mut DMatrix<f64>) -> bool {
+        match nalgebra::SMatrix::<f64, N, N>::from_column_slice(a.as_slice()).try_inverse() {
+            Some(m) => {
+                inv.as_mut_slice().copy_from_slice(m.as_slice());
+                true
+            }
+            None => false,
+        }
+    }
+    match a.nrows() {
+        6 => Some(go::<6>(a, inv)),
+        3 => Some(go::<3>(a, inv)),
+        2 => Some(go::<2>(a, inv)),
+        _ => None,
+    }
+}
+
+/// x ← A x (`transpose`: Aᵀ x) in place for n ≤ 6, with a stack buffer.
+pub(crate) fn mul_in_place(a: &DMatrix<f64>, x: &mut [f64], transpose: bool) {
+    let n = x.len();
+    assert!(n <= 6 && a.nrows() == n && a.ncols() == n);
+    let mut y = [0.0f64; 6];
+    let s = a.as_slice();
+    for (i, yi) in y.iter_mut().enumerate().take(n) {
+        *yi = if transpose {
+            s[i * n..(i + 1) * n].iter().zip(x.iter()).map(|(p, q)| p * q).sum()
+        } else {
+            (0..n).map(|k| s[i + k * n] * x[k]).sum()
+        };
+    }
+    x.copy_from_slice(&y[..n]);
 }

@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use nalgebra::{DMatrix, DMatrixView};
 
-use super::dense::{gemm, gemm_tn, lu_in_place, lu_inverse, lu_solve, lu_solve_transpose, norm1};
+use super::dense::{gemm, gemm_tn, inverse_fixed, lu_in_place, lu_inverse, mul_in_place, norm1};
 use super::surface::{check_orthogonality_value, orthogonality_residual, Surface};
 use crate::data::Data;
 use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_after_fk, rnea_after_fk};
@@ -265,7 +265,7 @@ impl ConstraintSpace {
         gemm_tn(&mut self.c_c, &self.j_c_inv, &self.tmp_a);
         // G_c = J_c⁻ᵀ G
         self.g_c.copy_from_slice(&self.g_joint);
-        lu_solve_transpose(&self.lu, &self.piv, &mut self.g_c);
+        mul_in_place(&self.j_c_inv, &mut self.g_c, true);
 
         self.stage = Stage::Dynamics;
         Ok(())
@@ -298,7 +298,7 @@ impl ConstraintSpace {
     fn reference_joint_motion(&mut self, xd_r: &[f64], xdd_r: &[f64]) {
         let n = self.n;
         self.qd_r.copy_from_slice(xd_r);
-        lu_solve(&self.lu, &self.piv, &mut self.qd_r);
+        mul_in_place(&self.j_c_inv, &mut self.qd_r, false);
         for i in 0..n {
             let mut s = xdd_r[i];
             for k in 0..n {
@@ -306,7 +306,7 @@ impl ConstraintSpace {
             }
             self.qdd_r[i] = s;
         }
-        lu_solve(&self.lu, &self.piv, &mut self.qdd_r);
+        mul_in_place(&self.j_c_inv, &mut self.qdd_r, false);
     }
 
     /// The model side of [P3] without the regressor: writes
@@ -336,7 +336,7 @@ impl ConstraintSpace {
         check_vector("tau", tau, self.n)?;
         check_len("force output", f, self.n)?;
         f.copy_from_slice(tau);
-        lu_solve_transpose(&self.lu, &self.piv, f);
+        mul_in_place(&self.j_c_inv, f, true);
         Ok(())
     }
 
@@ -365,7 +365,7 @@ impl ConstraintSpace {
         check_vector("xd", xd, self.n)?;
         check_len("joint velocity output", qd, self.n)?;
         qd.copy_from_slice(xd);
-        lu_solve(&self.lu, &self.piv, qd);
+        mul_in_place(&self.j_c_inv, qd, false);
         Ok(())
     }
 
@@ -414,12 +414,23 @@ impl ConstraintSpace {
 
     fn factorise(&mut self) -> Result<()> {
         gemm(&mut self.j_c, 1.0, &self.j_phi, &self.j_a, 0.0);
-        self.lu.copy_from(&self.j_c);
-        if let Err(k) = lu_in_place(&mut self.lu, &mut self.piv) {
-            self.cond = f64::INFINITY;
-            return Err(self.singular(format!("zero pivot in column {k} of the LU factorisation")));
+        // J_c⁻¹ explicitly (every later solve is a product with it): nalgebra's
+        // fixed-size LU for the task dimensions 2, 3, 6, our in-place LU otherwise
+        match inverse_fixed(&self.j_c, &mut self.j_c_inv) {
+            Some(true) => {}
+            Some(false) => {
+                self.cond = f64::INFINITY;
+                return Err(self.singular("exactly singular (zero pivot)".into()));
+            }
+            None => {
+                self.lu.copy_from(&self.j_c);
+                if let Err(k) = lu_in_place(&mut self.lu, &mut self.piv) {
+                    self.cond = f64::INFINITY;
+                    return Err(self.singular(format!("zero pivot in column {k} of the LU factorisation")));
+                }
+                lu_inverse(&self.lu, &self.piv, &mut self.j_c_inv);
+            }
         }
-        lu_inverse(&self.lu, &self.piv, &mut self.j_c_inv);
         self.cond = norm1(&self.j_c) * norm1(&self.j_c_inv);
         if !(self.cond <= JC_COND_MAX) {
             return Err(self.singular(format!("cond_1(J_c) = {:.3e} > {JC_COND_MAX:.0e}", self.cond)));
