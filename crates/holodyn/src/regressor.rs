@@ -224,12 +224,16 @@ pub(crate) fn regressor_kernel<S: Sink>(
             }
             let sv = [s.ang.x, s.ang.y, s.ang.z, s.lin.x, s.lin.y, s.lin.z];
             let ai = &data.reg_a[i];
-            for c in 0..PARAMS_PER_BODY {
-                let mut acc = 0.0;
-                for r in 0..6 {
-                    acc += sv[r] * ai[r][c];
-                }
-                out.set(k, PARAMS_PER_BODY * i + c, acc);
+            // A_i's zero blocks: the mass column has no angular rows, the
+            // rotational-inertia columns no linear rows
+            let c0 = PARAMS_PER_BODY * i;
+            out.set(k, c0, sv[3] * ai[3][0] + sv[4] * ai[4][0] + sv[5] * ai[5][0]);
+            for c in 1..4 {
+                let acc: f64 = (0..6).map(|r| sv[r] * ai[r][c]).sum();
+                out.set(k, c0 + c, acc);
+            }
+            for c in 4..PARAMS_PER_BODY {
+                out.set(k, c0 + c, sv[0] * ai[0][c] + sv[1] * ai[1][c] + sv[2] * ai[2][c]);
             }
         }
     }
