@@ -20,7 +20,10 @@ fn workspace_calls_do_not_allocate() {
         let n = model.n();
         let seen = ALLOCS.load(Ordering::SeqCst);
         let mut data = holodyn::Data::new(&model);
-        assert!(ALLOCS.load(Ordering::SeqCst) > seen, "the counting allocator must see Data::new");
+        assert!(
+            ALLOCS.load(Ordering::SeqCst) > seen,
+            "the counting allocator must see Data::new"
+        );
         let q: Vec<f64> = (0..n).map(|i| 0.3 + 0.1 * i as f64).collect();
         let qd: Vec<f64> = (0..n).map(|i| -0.5 + 0.2 * i as f64).collect();
         let qdd = qd.clone();
