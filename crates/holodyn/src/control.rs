@@ -77,6 +77,29 @@
 //! Y once, at the final q̈_r, for dΘ̂/dt = −U⁻¹(Yᵀ J_c⁻¹ X_s + σΘ̂)
 //! (Ȳ_c = J_c⁻ᵀ Y, so Ȳ_cᵀ X_s = Yᵀ J_c⁻¹ X_s).
 //!
+//! # Adapting the base parameters ([`ControllerConfig::base`])
+//!
+//! Θ is not identifiable as a whole: only β = K Θ is (r ≤ 10n base
+//! parameters, [`crate::base_parameters`]), with Y_b = Y[:, independent] and
+//! Y_b β = Y Θ at every state. With a [`BaseSelection`] the law adapts β
+//! instead of Θ. The estimate stays a full-length Θ̂ (so the estimate model
+//! and its reference RNEA are unchanged) whose dependent entries are 0 and
+//! whose independent entries are β̂; then Y Θ̂ = Y_b β̂ exactly, and
+//!
+//! ```text
+//! dβ̂/dt = −U_b⁻¹ (Ȳ_c[:, independent]ᵀ X_s + σ(β̂) β̂),   dΘ̂_dependent/dt = 0
+//! V = ½ X_sᵀ M_c X_s + ½ k_F ‖e_F‖² + ½ β̃ᵀ U_b β̃,        β̃ = β̂ − K Θ
+//! V̇ = −X_sᵀ K X_s − k_F k_f ‖e_F‖² − σ β̃ᵀ β̂               (rigid contact)
+//! ```
+//!
+//! with U_b = the entries of `u_diag` at the independent indices (the other
+//! entries of U are unused). The derivation is the one above with
+//! Ȳ_c Θ̃ = Ȳ_c,b β̃ (Ȳ_c Θ = Ȳ_c,b K Θ and Ȳ_c Θ̂ = Ȳ_c,b β̂). Because the
+//! dependent entries are 0, ‖Θ̂‖ = ‖β̂‖, so σ of (34) switches on ‖β̂‖ and
+//! Θ₀ must bound ‖β‖ (not ‖Θ‖) for the σ > 0 argument. The simulation starts
+//! from β̂₀ = K Θ̂₀ ([`BaseSelection::embed`]); the torques at t = 0 then equal
+//! those of the full-Θ̂₀ controller.
+//!
 //! # Practical limits (all off by default)
 //!
 //! `tau_max` saturates each joint torque; `tau_rate_max` limits |ΔT|/Δt
@@ -85,6 +108,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::base_parameters::BaseParameters;
 use crate::constraint::{wrap_angle, ConstraintSpace};
 use crate::data::Data;
 use crate::dynamics::{mass_matrix_after_fk, rnea_reference_after_fk};
@@ -125,6 +149,88 @@ pub enum ControlLaw {
     HybridPd(PdGains),
 }
 
+/// Which parameters the adaptive law adapts when not the full Θ: the
+/// independent columns of the regressor and K (r × 10n) with β = K Θ
+/// (module docs, "Adapting the base parameters").
+#[derive(Clone, Debug, PartialEq)]
+pub struct BaseSelection {
+    /// Indices of the independent columns of Y, strictly ascending (r of them).
+    pub independent: Vec<usize>,
+    /// K (r × 10n), β = K Θ; row j belongs to column `independent[j]`.
+    pub k: DMatrix<f64>,
+}
+
+impl BaseSelection {
+    /// The selection of a [`BaseParameters`] result. It must have been
+    /// computed without friction/armature columns (the controller's Θ is the
+    /// 10n inertial parameters).
+    pub fn from_base_parameters(bp: &BaseParameters) -> Result<BaseSelection> {
+        if bp.options.blocks() > 0 {
+            return Err(Error::Invalid(
+                "base_parameters: computed with friction/armature columns; the controller adapts only the 10n inertial parameters (compute them without extras)".into(),
+            ));
+        }
+        Ok(BaseSelection {
+            independent: bp.independent.clone(),
+            k: bp.k.clone(),
+        })
+    }
+
+    /// r, the number of base parameters.
+    pub fn rank(&self) -> usize {
+        self.independent.len()
+    }
+
+    /// Writes the embedded estimate of Θ into `theta` in place: β = K Θ on
+    /// the independent entries, 0 on the others. `beta` (r) is scratch and
+    /// holds β on return. Allocation-free.
+    pub fn embed(&self, theta: &mut [f64], beta: &mut [f64]) {
+        self.beta_into(theta, beta);
+        theta.iter_mut().for_each(|x| *x = 0.0);
+        for (j, &c) in self.independent.iter().enumerate() {
+            theta[c] = beta[j];
+        }
+    }
+
+    /// β = K Θ into `beta` (r).
+    pub fn beta_into(&self, theta: &[f64], beta: &mut [f64]) {
+        for (j, b) in beta.iter_mut().enumerate() {
+            *b = (0..self.k.ncols()).map(|c| self.k[(j, c)] * theta[c]).sum();
+        }
+    }
+
+    /// Checks the shapes, the order of the indices and K[:, independent] = I
+    /// (which Y_b β = Y Θ needs) for p = 10n parameters.
+    pub fn validate(&self, p: usize) -> Result<()> {
+        let r = self.independent.len();
+        if r == 0 || self.k.nrows() != r || self.k.ncols() != p {
+            return Err(Error::Invalid(format!(
+                "base_parameters: expected K of shape (r, {p}) with r = {r} independent indices ≥ 1, got K {}×{}",
+                self.k.nrows(),
+                self.k.ncols()
+            )));
+        }
+        if self.independent.windows(2).any(|w| w[0] >= w[1]) || self.independent[r - 1] >= p {
+            return Err(Error::Invalid(format!(
+                "base_parameters: independent indices must be strictly ascending and < {p}"
+            )));
+        }
+        crate::error::check_finite("base_parameters K", self.k.as_slice())?;
+        for (j, &c) in self.independent.iter().enumerate() {
+            for (l, &c2) in self.independent.iter().enumerate() {
+                let want = if j == l { 1.0 } else { 0.0 };
+                if (self.k[(j, c2)] - want).abs() > 1e-12 {
+                    return Err(Error::Invalid(format!(
+                        "base_parameters: K[:, independent] must be the identity (row {j}, column {c}: K = {})",
+                        self.k[(j, c2)]
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Gains and options of the controller.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerConfig {
@@ -151,6 +257,8 @@ pub struct ControllerConfig {
     pub tau_rate_max: Option<f64>,
     /// Anti-windup bound on |e_F|.
     pub e_f_max: Option<f64>,
+    /// `Some`: adapt the base parameters β = K Θ instead of Θ (module docs).
+    pub base: Option<BaseSelection>,
 }
 
 impl ControllerConfig {
@@ -170,6 +278,7 @@ impl ControllerConfig {
             tau_max: None,
             tau_rate_max: None,
             e_f_max: None,
+            base: None,
         }
     }
 
@@ -224,6 +333,9 @@ impl ControllerConfig {
             if let Some(v) = v {
                 pos(name, v)?;
             }
+        }
+        if let Some(b) = &self.base {
+            b.validate(PARAMS_PER_BODY * n)?;
         }
         if let ControlLaw::HybridPd(g) = self.law {
             for (name, v) in [
@@ -570,13 +682,29 @@ impl Controller {
             }
             self.tmp[i] = acc;
         }
-        for c in 0..self.y.ncols() {
-            let col = &self.y.as_slice()[c * self.n..(c + 1) * self.n];
-            let mut acc = self.sigma * theta_hat[c];
-            for i in 0..self.n {
-                acc += col[i] * self.tmp[i];
+        let n = self.n;
+        let (y, tmp, u_inv, sigma) = (&self.y, &self.tmp, &self.u_inv, self.sigma);
+        let rate = |c: usize| {
+            let col = &y.as_slice()[c * n..(c + 1) * n];
+            let mut acc = sigma * theta_hat[c];
+            for i in 0..n {
+                acc += col[i] * tmp[i];
             }
-            self.theta_dot[c] = -self.u_inv[c] * acc;
+            -u_inv[c] * acc
+        };
+        match &self.cfg.base {
+            None => {
+                for c in 0..self.theta_dot.len() {
+                    self.theta_dot[c] = rate(c);
+                }
+            }
+            // dβ̂/dt = −U_b⁻¹ (Ȳ_c,bᵀ X_s + σ β̂) on the independent entries; the dependent ones stay 0
+            Some(b) => {
+                self.theta_dot.iter_mut().for_each(|x| *x = 0.0);
+                for &c in &b.independent {
+                    self.theta_dot[c] = rate(c);
+                }
+            }
         }
     }
 
@@ -598,6 +726,8 @@ impl Controller {
     /// V = ½ X_sᵀ M_c X_s + ½ k_F ‖e_F‖² + ½ Θ̃ᵀ U Θ̃ with the TRUE M_c (from
     /// the plant's constraint space) and Θ̃ = Θ̂ − Θ, and the predicted
     /// V̇ = −X_sᵀ K X_s − k_F k_f ‖e_F‖² − σ Θ̃ᵀ Θ̂, at the last compute.
+    /// With [`ControllerConfig::base`], Θ̃ is replaced by β̃ = β̂ − K Θ
+    /// (β̂ = the independent entries of the embedded Θ̂) and U by U_b.
     pub fn lyapunov(
         &self,
         m_c_true: &DMatrix<f64>,
@@ -618,10 +748,22 @@ impl Controller {
         }
         let ef2: f64 = e_int.iter().map(|x| x * x).sum();
         let (mut par, mut sig) = (0.0, 0.0);
-        for c in 0..theta_hat.len() {
-            let d = theta_hat[c] - theta_true[c];
-            par += self.cfg.u_diag[c] * d * d;
-            sig += d * theta_hat[c];
+        match &self.cfg.base {
+            None => {
+                for c in 0..theta_hat.len() {
+                    let d = theta_hat[c] - theta_true[c];
+                    par += self.cfg.u_diag[c] * d * d;
+                    sig += d * theta_hat[c];
+                }
+            }
+            Some(b) => {
+                for (j, &c) in b.independent.iter().enumerate() {
+                    let beta_true: f64 = (0..theta_true.len()).map(|l| b.k[(j, l)] * theta_true[l]).sum();
+                    let d = theta_hat[c] - beta_true;
+                    par += self.cfg.u_diag[c] * d * d;
+                    sig += d * theta_hat[c];
+                }
+            }
         }
         let v = 0.5 * kin + 0.5 * self.cfg.k_force_int * ef2 + 0.5 * par;
         let vdot = -diss - self.cfg.k_force_int * self.cfg.kf * ef2 - self.sigma * sig;

@@ -17,6 +17,11 @@
 //! The contact mode (closed/open, unilateral rigid contact) is decided at
 //! the start of each step and held over its stages; see [`crate::contact`].
 //!
+//! With [`ControllerConfig::base`](crate::control::ControllerConfig::base)
+//! the Θ̂ part of y is the embedded estimate (β̂ on the independent entries,
+//! 0 elsewhere), started from β̂₀ = K Θ̂₀; the log's `theta_hat` is that
+//! embedded Θ̂ and `beta_hat` holds β̂ (empty without base parameters).
+//!
 //! Everything is allocated in [`Simulation::new`] and
 //! [`SimLog::with_capacity`]; [`Simulation::run`] does not allocate on its
 //! normal path (the only allocation is the message of an error status).
@@ -49,7 +54,8 @@ pub struct SimConfig {
     /// Control period of the sampled mode (s); `None` = dt.
     pub control_dt: Option<f64>,
     pub sensor: SensorConfig,
-    /// Initial Θ̂ (10n); `None` = the plant's Θ.
+    /// Initial Θ̂ (10n); `None` = the plant's Θ. With base parameters the
+    /// run starts from β̂₀ = K Θ̂₀.
     pub theta_hat0: Option<Vec<f64>>,
     /// Log every k-th step (the last step is always logged).
     pub log_every: usize,
@@ -179,6 +185,8 @@ pub struct RunStatus {
 pub struct SimLog {
     pub n: usize,
     pub m: usize,
+    /// Number of base parameters adapted (width of `beta_hat`); 0 = full Θ.
+    pub r: usize,
     pub t: Vec<f64>,
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
@@ -189,7 +197,11 @@ pub struct SimLog {
     pub f: Vec<f64>,
     pub f_d: Vec<f64>,
     pub e_int: Vec<f64>,
+    /// The estimate Θ̂ (10n). With base parameters: the embedded Θ̂ (β̂ on
+    /// the independent entries, 0 on the dependent ones).
     pub theta_hat: Vec<f64>,
+    /// β̂ (r per row; empty when r = 0).
+    pub beta_hat: Vec<f64>,
     pub v: Vec<f64>,
     pub v_dot_pred: Vec<f64>,
     /// |x_f|∞ (rigid) or the penetration max(0, x_f)∞ (soft).
@@ -204,12 +216,18 @@ impl SimLog {
         steps / log_every.max(1) + 2
     }
 
-    /// An empty log with room for `samples` rows.
+    /// An empty log with room for `samples` rows (full-Θ adaptation).
     pub fn with_capacity(samples: usize, n: usize, m: usize) -> SimLog {
+        SimLog::with_capacity_base(samples, n, m, 0)
+    }
+
+    /// An empty log with room for `samples` rows and r base parameters.
+    pub fn with_capacity_base(samples: usize, n: usize, m: usize, r: usize) -> SimLog {
         let v = |w: usize| Vec::with_capacity(samples * w);
         SimLog {
             n,
             m,
+            r,
             t: v(1),
             q: v(n),
             qd: v(n),
@@ -221,6 +239,7 @@ impl SimLog {
             f_d: v(m),
             e_int: v(m),
             theta_hat: v(PARAMS_PER_BODY * n),
+            beta_hat: v(r),
             v: v(1),
             v_dot_pred: v(1),
             constraint_violation: v(1),
@@ -257,6 +276,7 @@ impl SimLog {
             &mut self.f_d,
             &mut self.e_int,
             &mut self.theta_hat,
+            &mut self.beta_hat,
             &mut self.v,
             &mut self.v_dot_pred,
             &mut self.constraint_violation,
@@ -557,6 +577,8 @@ pub struct Simulation {
     y: Vec<f64>,
     y0: Vec<f64>,
     k: [Vec<f64>; 4],
+    /// β scratch (r) for the start β̂₀ = K Θ̂₀.
+    beta: Vec<f64>,
 }
 
 impl Simulation {
@@ -604,6 +626,7 @@ impl Simulation {
             check_vector("theta_hat0", t, PARAMS_PER_BODY * n)?;
         }
         let ctrl = Controller::new(plant, m, cfg.controller.clone())?;
+        let r = cfg.controller.base.as_ref().map_or(0, |b| b.rank());
         let dim = 2 * n + PARAMS_PER_BODY * n + m;
         let cs_meas = if cfg.sensor.has_joint_noise() {
             Some(cs.clone())
@@ -660,6 +683,7 @@ impl Simulation {
             y: vec![0.0; dim],
             y0: vec![0.0; dim],
             k: [vec![0.0; dim], vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]],
+            beta: vec![0.0; r],
         })
     }
 
@@ -675,10 +699,11 @@ impl Simulation {
 
     /// A log large enough for a trajectory of `samples` rows.
     pub fn make_log(&self, samples: usize) -> SimLog {
-        SimLog::with_capacity(
+        SimLog::with_capacity_base(
             SimLog::samples_for(samples.saturating_sub(1), self.cfg.log_every),
             self.w.n,
             self.w.m,
+            self.beta.len(),
         )
     }
 
@@ -701,10 +726,13 @@ impl Simulation {
         check_vector("qd0", qd0, n)?;
         let big_n = traj.samples(n, m)?;
         let steps = big_n - 1;
-        if log.n != n || log.m != m {
+        if log.n != n || log.m != m || log.r != self.beta.len() {
             return Err(Error::Invalid(format!(
-                "log: made for n = {}, m = {}, used for n = {n}, m = {m}",
-                log.n, log.m
+                "log: made for n = {}, m = {}, r = {}, used for n = {n}, m = {m}, r = {}",
+                log.n,
+                log.m,
+                log.r,
+                self.beta.len()
             )));
         }
         if log.capacity() < SimLog::samples_for(steps, self.cfg.log_every) {
@@ -736,6 +764,10 @@ impl Simulation {
                 let (y, w) = (&mut self.y, &self.w);
                 y[2 * n..2 * n + p].copy_from_slice(&w.theta_true);
             }
+        }
+        if let Some(b) = &self.cfg.controller.base {
+            // β̂₀ = K Θ̂₀, embedded (dependent entries 0)
+            b.embed(&mut self.y[2 * n..2 * n + p], &mut self.beta);
         }
         self.y[2 * n + p..].iter_mut().for_each(|x| *x = 0.0);
         self.w.tau_hold.iter_mut().for_each(|x| *x = 0.0);
@@ -926,6 +958,9 @@ fn push_row(log: &mut SimLog, t: f64, y: &[f64], n: usize, m: usize, p: usize, w
     log.q.extend_from_slice(&y[..n]);
     log.qd.extend_from_slice(&y[n..2 * n]);
     log.theta_hat.extend_from_slice(&y[2 * n..2 * n + p]);
+    if let Some(b) = &w.ctrl.config().base {
+        log.beta_hat.extend(b.independent.iter().map(|&c| y[2 * n + c]));
+    }
     log.e_int.extend_from_slice(&y[2 * n + p..2 * n + p + m]);
     log.tau.extend_from_slice(&w.rec.tau);
     log.x_c.extend_from_slice(&w.rec.x_c);

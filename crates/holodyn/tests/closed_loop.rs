@@ -4,9 +4,10 @@
 
 use std::sync::Arc;
 
-use holodyn::constraint::{solve_ik, IkOptions, PlanarLine, Sphere, Surface};
+use holodyn::base_parameters::{base_parameters, BaseParameterOptions};
+use holodyn::constraint::{solve_ik, ConstraintSpace, IkOptions, PlanarLine, Sphere, Surface};
 use holodyn::contact::ContactModel;
-use holodyn::control::{ControlLaw, PdGains};
+use holodyn::control::{BaseSelection, ControlLaw, PdGains};
 use holodyn::robots::{planar, puma560, PlanarLink};
 use holodyn::sim::{Mode, SimConfig, SimLog, Simulation, Status, Trajectory};
 use holodyn::{Data, Model, TaskSpace};
@@ -187,6 +188,125 @@ fn planar_wall_theorem_holds_with_50_percent_parameter_error() {
         assert!(ef < 0.2, "e_f RMS {ef}");
         assert!(viol < 1e-9, "constraint drift {viol}");
     }
+}
+
+/// The same theorem when only the base parameters β = K Θ are adapted
+/// (Θ̂ embedded: β̂ on the independent entries, 0 on the others), with the
+/// thresholds of the full-Θ test; and the embedding is exact: Ȳ_c Θ̂ =
+/// Ȳ_c[:, independent] β̂ at the end state of the run.
+#[test]
+fn planar_wall_theorem_holds_adapting_base_parameters() {
+    let model = planar2();
+    let dt = 1e-3;
+    let task = planar_task(dt, 5.0);
+    let theta = model.parameters();
+    let bp = base_parameters(&model, &BaseParameterOptions::default()).unwrap();
+    let sel = BaseSelection::from_base_parameters(&bp).unwrap();
+    let (r, p) = (sel.rank(), theta.len());
+    assert!(r < p, "the planar arm has unidentifiable parameters (r = {r} of {p})");
+    for s in [1.5, 0.5] {
+        let mut cfg = SimConfig::new(2);
+        cfg.theta_hat0 = Some(scaled(&theta, s));
+        cfg.controller.base = Some(sel.clone());
+        let log = run(&model, wall(), cfg, &task);
+        assert_eq!(log.status.status, Status::Ok, "{:?}", log.status);
+        assert_eq!(log.r, r);
+        check_lyapunov(&log, dt, &format!("planar base parameters (r = {r}), β̂0 = K·{s}Θ"));
+        let (ep, ef) = tail_errors(&log, 3.0);
+        let viol = log.constraint_violation.iter().fold(0.0f64, |a, b| a.max(*b));
+        eprintln!("  tail RMS e_p = {ep:.3e} m, e_f = {ef:.3e} N, max |x_f| = {viol:.2e}");
+        assert!(ep < 5e-3, "e_p RMS {ep}");
+        assert!(ef < 0.2, "e_f RMS {ef}");
+        assert!(viol < 1e-9, "constraint drift {viol}");
+        // the start β̂0 = K Θ̂0, and V(0) has only the β̃ term of it: ½ β̃ᵀ U β̃ (U = I)
+        let beta0 = bp.beta(&scaled(&theta, s)).unwrap();
+        let beta_true = bp.beta(&theta).unwrap();
+        assert_eq!(&log.beta_hat[..r], &beta0[..]);
+        let v0: f64 = 0.5
+            * beta0
+                .iter()
+                .zip(&beta_true)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>();
+        assert!((log.v[0] - v0).abs() <= 1e-12 * v0, "V(0) {} vs ½‖β̃0‖² {v0}", log.v[0]);
+        // the dependent entries of the embedded Θ̂ stay exactly 0, the independent ones are β̂
+        for row in 0..log.len() {
+            let th = &log.theta_hat[row * p..(row + 1) * p];
+            for &c in &bp.dependent {
+                assert_eq!(th[c], 0.0, "row {row}, dependent column {c}");
+            }
+            for (j, &c) in bp.independent.iter().enumerate() {
+                assert_eq!(th[c], log.beta_hat[row * r + j]);
+            }
+        }
+        // Ȳ_c Θ̂ = Ȳ_c,b β̂ at the end state, Ẋ_r and Ẍ_r of the law there
+        let last = log.len() - 1;
+        let q = &log.q[2 * last..2 * last + 2];
+        let qd = &log.qd[2 * last..2 * last + 2];
+        let mut cs = ConstraintSpace::new(&model, wall()).unwrap();
+        let mut data = Data::new(&model);
+        cs.update(&model, &mut data, q, qd).unwrap();
+        let k = task.f_d.len() - 1;
+        let (e_int, f, f_d) = (log.e_int[last], log.f[last], log.f_d[last]);
+        let e_p = log.e_p[last];
+        let ep_dot = cs.x_c_dot()[1] - task.xd_pd[k];
+        let xd_r = [-e_int, task.xd_pd[k] - 5.0 * e_p];
+        let xdd_r = [-(f - f_d), task.xdd_pd[k] - 5.0 * ep_dot];
+        let y_c = cs.regressor(&model, &mut data, &xd_r, &xdd_r).unwrap();
+        let th = &log.theta_hat[last * p..(last + 1) * p];
+        let bh = &log.beta_hat[last * r..(last + 1) * r];
+        for i in 0..2 {
+            let full: f64 = (0..p).map(|c| y_c[(i, c)] * th[c]).sum();
+            let base: f64 = bp.independent.iter().zip(bh).map(|(&c, b)| y_c[(i, c)] * b).sum();
+            // and with the true parameters Ȳ_c Θ = Ȳ_c,b K Θ (the regrouping is exact)
+            let full_true: f64 = (0..p).map(|c| y_c[(i, c)] * theta[c]).sum();
+            let base_true: f64 = bp
+                .independent
+                .iter()
+                .zip(&beta_true)
+                .map(|(&c, b)| y_c[(i, c)] * b)
+                .sum();
+            eprintln!(
+                "  row {i}: Ȳ_cΘ̂ = {full:.12e}, Ȳ_c,bβ̂ = {base:.12e}; Ȳ_cΘ − Ȳ_c,bβ = {:.2e}",
+                full_true - base_true
+            );
+            assert!(
+                (full - base).abs() <= 1e-12 * (1.0 + full.abs()),
+                "row {i}: {full} vs {base}"
+            );
+            assert!(
+                (full_true - base_true).abs() <= 1e-9 * (1.0 + full_true.abs()),
+                "row {i}"
+            );
+        }
+    }
+}
+
+/// With β̂0 = K Θ̂0 the base-parameter controller starts with the torques of
+/// the full-Θ̂0 one (Y_b K Θ̂0 = Y Θ̂0): same first logged τ and f.
+#[test]
+fn base_parameter_start_gives_the_full_estimate_torques() {
+    let model = planar2();
+    let task = planar_task(1e-3, 0.01);
+    let theta = model.parameters();
+    let bp = base_parameters(&model, &BaseParameterOptions::default()).unwrap();
+    let mk = |base: bool| {
+        let mut cfg = SimConfig::new(2);
+        cfg.theta_hat0 = Some(scaled(&theta, 1.5));
+        if base {
+            cfg.controller.base = Some(BaseSelection::from_base_parameters(&bp).unwrap());
+        }
+        run(&model, wall(), cfg, &task)
+    };
+    let (full, base) = (mk(false), mk(true));
+    for (a, b) in full.tau[..2]
+        .iter()
+        .zip(&base.tau[..2])
+        .chain(full.f[..1].iter().zip(&base.f[..1]))
+    {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + a.abs()), "{a} vs {b}");
+    }
+    assert!(full.beta_hat.is_empty() && full.r == 0);
 }
 
 #[test]
@@ -397,4 +517,39 @@ fn unilateral_contact_opens_and_is_flagged() {
     assert!(log.in_contact[..first_open].iter().all(|c| *c));
     assert_eq!(log.f[first_open], 0.0);
     assert!(log.f[..first_open].iter().all(|f| *f >= 0.0));
+}
+
+/// A selection that does not fit Θ (shape, order, K[:, independent] ≠ I, or
+/// computed with friction columns) is rejected when the simulation is built.
+#[test]
+fn invalid_base_selections_are_rejected() {
+    let model = planar2();
+    let bp = base_parameters(&model, &BaseParameterOptions::default()).unwrap();
+    let good = BaseSelection::from_base_parameters(&bp).unwrap();
+    let build = |sel: BaseSelection| {
+        let mut cfg = SimConfig::new(2);
+        cfg.controller.base = Some(sel);
+        Simulation::new(&model, wall(), cfg)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    };
+    assert!(build(good.clone()).is_ok());
+    let mut wrong_k = good.clone();
+    wrong_k.k = wrong_k.k.columns(0, 10).into_owned();
+    let mut unsorted = good.clone();
+    unsorted.independent.swap(0, 1);
+    let mut not_identity = good.clone();
+    let c = not_identity.independent[0];
+    not_identity.k[(0, c)] = 2.0;
+    for (what, sel) in [("shape", wrong_k), ("order", unsorted), ("identity", not_identity)] {
+        let e = build(sel).unwrap_err();
+        assert!(e.contains("base_parameters"), "{what}: {e}");
+    }
+    let mut opts = BaseParameterOptions::default();
+    opts.regressor.viscous = true;
+    let with_friction = base_parameters(&model, &opts).unwrap();
+    let e = BaseSelection::from_base_parameters(&with_friction)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("friction"), "{e}");
 }

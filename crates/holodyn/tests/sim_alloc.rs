@@ -6,9 +6,10 @@
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
+use holodyn::base_parameters::{base_parameters, BaseParameterOptions};
 use holodyn::constraint::{solve_ik, IkOptions, PlanarLine, Sphere, Surface};
 use holodyn::contact::ContactModel;
-use holodyn::control::{ControlLaw, PdGains};
+use holodyn::control::{BaseSelection, ControlLaw, PdGains};
 use holodyn::robots::{planar, puma560, PlanarLink};
 use holodyn::sim::{Mode, SimConfig, Simulation, Status, Trajectory};
 use holodyn::{Data, Model, TaskSpace};
@@ -132,10 +133,23 @@ fn a_whole_run_does_not_allocate() {
             cfg.controller.tau_max = Some(500.0);
             configs.push(cfg);
         }
+        // the adaptive configurations again, adapting the base parameters β = K Θ
+        let sel =
+            BaseSelection::from_base_parameters(&base_parameters(model, &BaseParameterOptions::default()).unwrap())
+                .unwrap();
+        for i in [0, 2] {
+            let mut cfg = configs[i].clone();
+            cfg.controller.base = Some(sel.clone());
+            configs.push(cfg);
+        }
         for cfg in configs {
             let what = format!(
-                "{} {:?} {:?} {:?}",
-                model.name, cfg.mode, cfg.contact, cfg.controller.law
+                "{} {:?} {:?} {:?} base = {}",
+                model.name,
+                cfg.mode,
+                cfg.contact,
+                cfg.controller.law,
+                cfg.controller.base.is_some()
             );
             let mut sim = Simulation::new(model, surface.clone(), cfg).unwrap();
             let mut log = sim.make_log(steps + 1);
@@ -148,6 +162,9 @@ fn a_whole_run_does_not_allocate() {
             assert_eq!(log.status.status, Status::Ok, "{what}: {:?}", log.status);
             assert_eq!(allocs, 0, "{what}: {allocs} allocations");
             assert!(calls >= 100, "{what}: progress called {calls} times");
+            if let Some(b) = &sim.config().controller.base {
+                assert_eq!(log.beta_hat.len(), log.len() * b.rank(), "{what}: β̂ logged");
+            }
         }
     }
 }
