@@ -106,3 +106,29 @@ def test_progress_errors_propagate(setup):
 
     with pytest.raises(RuntimeError, match="stop"):
         hd.Simulation(arm, wall).run(q0, np.zeros(2), **traj, progress=boom)
+
+
+def test_base_parameter_adaptation(setup):
+    arm, wall, q0, traj = setup
+    theta0 = 1.5 * arm.parameters()
+    bp = arm.base_parameters()
+    r = len(bp.independent)
+    for option in (True, bp):
+        log = hd.Simulation(arm, wall, theta_hat0=theta0, base_parameters=option).run(q0, np.zeros(2), **traj)
+        assert log["status"] == "ok"
+        assert log["beta_hat"].shape == (traj["f_d"].shape[0], r)
+        assert np.diff(log["V"]).max() <= 1e-12 * log["V"][0]
+        # the embedded estimate: β̂ on the independent entries, 0 on the others
+        th = log["theta_hat"]
+        assert np.array_equal(th[:, bp.independent], log["beta_hat"])
+        assert not th[:, bp.dependent].any()
+        assert np.allclose(log["beta_hat"][0], bp.beta(theta0), rtol=0, atol=1e-12)
+        assert np.abs(log["e_p"][-200:]).max() < 5e-3
+    full = hd.Simulation(arm, wall, theta_hat0=theta0, base_parameters=False).run(q0, np.zeros(2), **traj)
+    assert "beta_hat" not in full
+    # same start torques: Y_b K Θ̂0 = Y Θ̂0
+    assert np.allclose(full["tau"][0], log["tau"][0], rtol=1e-9)
+    with pytest.raises(ValueError, match="base_parameters"):
+        hd.Simulation(arm, wall, base_parameters="yes")
+    with pytest.raises(ValueError, match="base_parameters"):
+        hd.Simulation(arm, wall, base_parameters=arm.base_parameters(viscous=True))

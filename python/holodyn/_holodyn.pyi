@@ -444,7 +444,14 @@ class Simulation:
         tau_rate_max: Optional[float] = None,
         e_F_max: Optional[float] = None,
         log_every: int = 1,
-    ) -> None: ...
+        base_parameters: Union[bool, "BaseParameters", None] = None,
+    ) -> None:
+        """``base_parameters``: None/False adapts the full Θ (10n); True adapts
+        the base parameters β = K Θ computed from ``plant`` with the default
+        options; a ``BaseParameters`` (without friction/armature columns) is
+        used as given. Then ``log["theta_hat"]`` is the embedded estimate (β̂
+        on the independent entries, 0 elsewhere) and ``log["beta_hat"]`` (K, r)
+        is added."""
     def run(
         self,
         q0: ArrayLike,
@@ -457,8 +464,8 @@ class Simulation:
     ) -> Dict[str, Any]:
         """Runs N−1 steps for trajectories sampled at dt ((N, n−m) and (N, m));
         returns the log: t, q, qd, tau, x_c, x_pd, e_p, f, f_d, e_F, theta_hat,
-        V, V_dot_pred, constraint_violation, in_contact, status, status_time,
-        steps, message."""
+        (beta_hat with base parameters), V, V_dot_pred, constraint_violation,
+        in_contact, status, status_time, steps, message."""
     @property
     def n(self) -> int:
         """Number of joints."""

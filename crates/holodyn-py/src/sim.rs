@@ -2,8 +2,10 @@
 //! `holodyn::sim::SimConfig`, of the trajectories into slices and of the
 //! `SimLog` into a dict of NumPy arrays. No maths here.
 
+use holodyn::base_parameters::{base_parameters as compute_base_parameters, BaseParameterOptions};
 use holodyn::contact::{ContactModel, SensorConfig};
-use holodyn::control::{ControlLaw, ControllerConfig, PdGains};
+use holodyn::control::{BaseSelection, ControlLaw, ControllerConfig, PdGains};
+use holodyn::model::Model;
 use holodyn::model::PARAMS_PER_BODY;
 use holodyn::sim::{Mode, SimConfig, SimLog, Simulation, Status, Trajectory};
 use numpy::PyArray1;
@@ -14,6 +16,30 @@ use pyo3::types::{PyDict, PyDictMethods};
 use crate::constraint::PySurface;
 use crate::convert::{array2_rows, matrix, vector, IntoPy};
 use crate::model::PyModel;
+use crate::regressor::PyBaseParameters;
+
+/// `base_parameters=`: False/None (adapt Θ), True (computed from the plant
+/// with the default options) or a `BaseParameters` object.
+fn base_selection(obj: Option<&Bound<'_, PyAny>>, model: &Model) -> PyResult<Option<BaseSelection>> {
+    let Some(obj) = obj else { return Ok(None) };
+    if obj.is_none() {
+        return Ok(None);
+    }
+    if let Ok(bp) = obj.cast::<PyBaseParameters>() {
+        return Ok(Some(BaseSelection::from_base_parameters(&bp.get().inner).py()?));
+    }
+    match obj.extract::<bool>() {
+        Ok(false) => Ok(None),
+        Ok(true) => {
+            let bp = compute_base_parameters(model, &BaseParameterOptions::default()).py()?;
+            Ok(Some(BaseSelection::from_base_parameters(&bp).py()?))
+        }
+        Err(_) => Err(PyValueError::new_err(format!(
+            "base_parameters: expected False, True or a BaseParameters object, got {}",
+            obj.get_type().name()?
+        ))),
+    }
+}
 
 /// A float or a length-`len` vector (a diagonal gain).
 fn diag(obj: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<Vec<f64>> {
@@ -67,7 +93,8 @@ impl PySimulation {
         contact = "rigid", stiffness = 1e4, damping = 0.0, unilateral = false, baumgarte = (10.0, 10.0),
         kp = 5.0, kF = 1.0, kf = 5.0, K = None, U = None, sigma0 = 0.0, theta_bound = f64::INFINITY,
         theta_hat0 = None, pd_gains = None, force_noise = 0.0, force_bias = 0.0, force_filter_tau = 0.0,
-        joint_noise = 0.0, seed = 0, tau_max = None, tau_rate_max = None, e_F_max = None, log_every = 1
+        joint_noise = 0.0, seed = 0, tau_max = None, tau_rate_max = None, e_F_max = None, log_every = 1,
+        base_parameters = None
     ))]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
@@ -100,6 +127,7 @@ impl PySimulation {
         tau_rate_max: Option<f64>,
         e_F_max: Option<f64>,
         log_every: usize,
+        base_parameters: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySimulation> {
         let model = &*plant.model;
         let n = model.n();
@@ -158,6 +186,7 @@ impl PySimulation {
         cc.tau_max = tau_max;
         cc.tau_rate_max = tau_rate_max;
         cc.e_f_max = e_F_max;
+        cc.base = base_selection(base_parameters, model)?;
         let mut cfg = SimConfig::new(n);
         cfg.controller = cc;
         cfg.contact = contact;
@@ -275,6 +304,9 @@ fn log_to_dict<'py>(py: Python<'py>, log: SimLog, n: usize, m: usize) -> PyResul
         ("theta_hat", log.theta_hat, PARAMS_PER_BODY * n),
     ] {
         d.set_item(name, array2_rows(py, data, k, w)?)?;
+    }
+    if log.r > 0 {
+        d.set_item("beta_hat", array2_rows(py, log.beta_hat, k, log.r)?)?;
     }
     d.set_item("V", PyArray1::from_vec(py, log.v))?;
     d.set_item("V_dot_pred", PyArray1::from_vec(py, log.v_dot_pred))?;
