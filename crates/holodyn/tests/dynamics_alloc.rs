@@ -2,8 +2,6 @@
 //! a counting global allocator around the calls. One test function, so no
 //! other test thread allocates while we count.
 
-use std::sync::atomic::Ordering;
-
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
 use counting_alloc::*;
@@ -18,12 +16,9 @@ fn workspace_calls_do_not_allocate() {
         holodyn::robots::planar(&[holodyn::robots::PlanarLink::rod(1.0, 1.0); 3], None).unwrap(),
     ] {
         let n = model.n();
-        let seen = ALLOCS.load(Ordering::SeqCst);
+        let seen = allocs();
         let mut data = holodyn::Data::new(&model);
-        assert!(
-            ALLOCS.load(Ordering::SeqCst) > seen,
-            "the counting allocator must see Data::new"
-        );
+        assert!(allocs() > seen, "the counting allocator must see Data::new");
         let q: Vec<f64> = (0..n).map(|i| 0.3 + 0.1 * i as f64).collect();
         let qd: Vec<f64> = (0..n).map(|i| -0.5 + 0.2 * i as f64).collect();
         let qdd = qd.clone();
@@ -32,7 +27,7 @@ fn workspace_calls_do_not_allocate() {
         let mut j = DMatrix::zeros(6, n);
         let mut ja = DMatrix::zeros(n, n);
         let mut p = vec![0.0; n];
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocs();
         for _ in 0..10 {
             rnea(&model, &mut data, &q, &qd, &qdd, &mut out).unwrap();
             rnea_reference(&model, &mut data, &q, &qd, &qdd, &qd, &mut out).unwrap();
@@ -48,7 +43,7 @@ fn workspace_calls_do_not_allocate() {
             analytic_jacobian(&model, &mut data, &q, &mut ja).unwrap();
             analytic_jacobian_dot(&model, &mut data, &q, &qd, &mut ja).unwrap();
         }
-        let after = ALLOCS.load(Ordering::SeqCst);
+        let after = allocs();
         assert_eq!(
             after - before,
             0,

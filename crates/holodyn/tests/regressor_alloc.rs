@@ -2,8 +2,6 @@
 //! allocator; this file is its own test crate with a single test, so no other
 //! thread allocates while we count).
 
-use std::sync::atomic::Ordering;
-
 use holodyn::regressor::{
     joint_torque_regressor, joint_torque_regressor_batch, regressor, regressor_batch_with_options,
     regressor_with_options, RegressorOptions,
@@ -20,12 +18,9 @@ use counting_alloc::*;
 fn regressor_calls_do_not_allocate() {
     let model = puma560();
     let n = model.n();
-    let counted = ALLOCS.load(Ordering::SeqCst);
+    let counted = allocs();
     let mut data = Data::new(&model);
-    assert!(
-        ALLOCS.load(Ordering::SeqCst) > counted,
-        "the counting allocator must see Data::new"
-    );
+    assert!(allocs() > counted, "the counting allocator must see Data::new");
     let opts = RegressorOptions::ALL;
     let mut y = DMatrix::zeros(n, 10 * n);
     let mut y_ext = DMatrix::zeros(n, opts.columns(n));
@@ -38,7 +33,7 @@ fn regressor_calls_do_not_allocate() {
     let qd_r = [-0.1, 0.6, 0.2, -0.3, 0.4, 0.9];
     let qdd_r = [1.0, -2.0, 0.5, 0.3, -0.7, 0.2];
 
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocs();
     for _ in 0..10 {
         regressor(&model, &mut data, &q, &qd, &qd_r, &qdd_r, &mut y).unwrap();
         joint_torque_regressor(&model, &mut data, &q, &qd, &qdd_r, &mut y).unwrap();
@@ -46,7 +41,7 @@ fn regressor_calls_do_not_allocate() {
         regressor_batch_with_options(&model, &mut data, &states, &states, &states, &states, &opts, &mut batch).unwrap();
         joint_torque_regressor_batch(&model, &mut data, &states, &states, &states, &mut batch_id).unwrap();
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = allocs();
     assert_eq!(after - before, 0, "regressor calls allocated {} times", after - before);
     assert!(y.iter().all(|v| v.is_finite()));
 }

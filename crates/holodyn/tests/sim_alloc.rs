@@ -3,7 +3,6 @@
 //! system one; the test holds a mutex through setup and the counted window so
 //! no other test thread of this binary allocates meanwhile.
 
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use holodyn::base_parameters::{base_parameters, BaseParameterOptions};
@@ -155,9 +154,9 @@ fn a_whole_run_does_not_allocate() {
             let mut log = sim.make_log(steps + 1);
             let mut calls = 0usize;
             let mut cb = |_: f64| calls += 1;
-            let before = ALLOCS.load(Ordering::SeqCst);
+            let before = allocs();
             let r = sim.run(&q0, &qd0, &traj, &mut log, Some(&mut cb));
-            let allocs = ALLOCS.load(Ordering::SeqCst) - before;
+            let allocs = allocs() - before;
             r.unwrap();
             assert_eq!(log.status.status, Status::Ok, "{what}: {:?}", log.status);
             assert_eq!(allocs, 0, "{what}: {allocs} allocations");
