@@ -65,13 +65,17 @@ def _plain_log_ticks(a, y: np.ndarray) -> None:
         a.yaxis.set_minor_formatter(fmt)
 
 
-def _theta_selection(theta: np.ndarray, count: int = 8) -> List[int]:
-    """Indices of the parameters that matter most: |Θ_i| turned into a torque-like size at a
-    0.3 m lever (m·0.3², m·c·0.3, I·1), zeros skipped."""
+def _theta_selection(theta: np.ndarray, hat: np.ndarray, count: int = 8) -> List[int]:
+    """Indices of the parameters worth showing: those the adaptation actually moved (a
+    parameter with no effect on the dynamics keeps its initial estimate and would only draw a
+    flat line), largest first by |Θ_i| turned into a torque-like size at a 0.3 m lever
+    (m·0.3², m·c·0.3, I·1); zeros skipped; unmoved ones only when nothing moved."""
     lever = np.array([0.09, 0.3, 0.3, 0.3, 1, 1, 1, 1, 1, 1])
     w = np.abs(theta) * np.tile(lever, len(theta) // 10)
     nz = np.flatnonzero(np.abs(theta) > 1e-9 * max(1.0, float(np.max(np.abs(theta)))))
-    return sorted(nz[np.argsort(-w[nz])][:count].tolist())
+    moved = np.ptp(hat, axis=0) > 1e-6 * np.maximum(np.abs(theta), 1e-12) if len(hat) else np.zeros(len(theta), bool)
+    pool = [i for i in nz if moved[i]] or list(nz)
+    return sorted(sorted(pool, key=lambda i: -w[i])[:count])
 
 
 def plot_tracking(log, doc, ax_rows=None):
@@ -129,11 +133,11 @@ def plot_parameters(log, doc):
         a.text(0.5, 0.5, "true parameters not in the log", ha="center", transform=a.transAxes)
     else:
         th = np.asarray(log["theta_true"])
-        for i in _theta_selection(th):
+        for i in _theta_selection(th, hat):
             a.plot(t, hat[:, i] / th[i], lw=1.2, label=f"{PARAM_NAMES[i % 10]}, body {i // 10 + 1}")
         a.axhline(1.0, color="k", ls="--", lw=1, label="true value")
         a.set_ylabel(r"$\hat\Theta_i / \Theta_i$ [-]")
-        a.set_title("estimates of the most influential parameters, normalised")
+        a.set_title("estimates of the most influential adapted parameters, normalised")
         a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=4, fontsize=7)
         err = np.linalg.norm(hat - th[None, :], axis=1) / max(np.linalg.norm(th), 1e-300)
         b.plot(t, err, "C3")
