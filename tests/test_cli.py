@@ -20,23 +20,9 @@ from holodyn import cli, output, scenario
 sys.path.insert(0, str(Path(__file__).parent))
 from fake_log import fake_log  # noqa: E402
 
-PNG = b"\x89PNG\r\n\x1a\n"
-FIGURES = ["tracking.png", "force.png", "parameters.png", "lyapunov.png", "torques.png", "overview.png"]
+from scenario_helpers import FIGURES, PNG, minimal_scenario  # noqa: E402
 
-GOOD = """
-duration = 1.0
-[robot]
-name = "planar2"
-[surface]
-type = "line"
-point = [1.2, 0.0]
-normal = [-1.0, 0.0]
-[initial]
-x_p0 = [-0.2]
-q_guess = [0.88, -1.67]
-[force]
-value = 10.0
-"""
+GOOD = minimal_scenario(1.0)
 
 
 def holodyn(*args, cwd=None):

@@ -15,24 +15,11 @@ from holodyn.scenario import ScenarioError
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-SHIPPED = ["wall_2link", "circle_3link", "puma_sphere_polish", "ur5_plane_grind"]
-PNG = b"\x89PNG\r\n\x1a\n"
-FIGURES = ["tracking.png", "force.png", "parameters.png", "lyapunov.png", "torques.png", "overview.png"]
+from scenario_helpers import FIGURES, PNG, minimal_scenario  # noqa: E402
 
-BASE = """
-duration = 2.0
-[robot]
-name = "planar2"
-[surface]
-type = "line"
-point = [1.2, 0.0]
-normal = [-1.0, 0.0]
-[initial]
-x_p0 = [-0.2]
-q_guess = [0.88, -1.67]
-[force]
-value = 10.0
-"""
+SHIPPED = ["wall_2link", "circle_3link", "puma_sphere_polish", "ur5_plane_grind"]
+
+BASE = minimal_scenario(2.0)
 
 
 # ---------------------------------------------------------------- shipped files
