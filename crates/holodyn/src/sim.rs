@@ -389,37 +389,21 @@ impl Work {
         };
         let (a, b) = self.plant.force_map();
         let closed_rigid = self.contact.is_rigid() && self.plant.in_contact();
-        if closed_rigid {
+        // a closed rigid contact: the loop in f is solved exactly through the plant's
+        // affine map (with the sensor offset on b); otherwise the measured force
+        let input = if closed_rigid {
             for j in 0..self.m {
                 self.b_meas[j] = b[j] + self.f_off[j];
             }
-            self.ctrl.compute(
-                &self.model,
-                &mut self.data,
-                cs,
-                q,
-                qd,
-                theta,
-                e_int,
-                &des,
-                ForceInput::Affine { a, b: &self.b_meas },
-            )
+            ForceInput::Affine { a, b: &self.b_meas }
         } else {
             for j in 0..self.m {
                 self.f_meas[j] = b[j] + self.f_off[j];
             }
-            self.ctrl.compute(
-                &self.model,
-                &mut self.data,
-                cs,
-                q,
-                qd,
-                theta,
-                e_int,
-                &des,
-                ForceInput::Measured(&self.f_meas),
-            )
-        }
+            ForceInput::Measured(&self.f_meas)
+        };
+        self.ctrl
+            .compute(&self.model, &mut self.data, cs, q, qd, theta, e_int, &des, input)
     }
 
     /// ẏ at y for the current desired values; `first` = the first stage of a
