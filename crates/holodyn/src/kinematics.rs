@@ -5,6 +5,7 @@
 //! Twists are `[linear; angular]` in world-aligned coordinates at the
 //! end-effector point (Pinocchio's LOCAL_WORLD_ALIGNED).
 
+use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use nalgebra::DMatrix;
@@ -17,11 +18,32 @@ use crate::spatial::{Mat3, Transform, Vec3};
 /// Below this |cos β| the ZYX Euler-rate matrix W of (3) counts as singular.
 pub const EULER_SINGULAR_COS: f64 = 1e-6;
 
+/// Stamps a thread takes from the shared counter at once (see [`fresh_fk_stamp`]).
+const FK_STAMP_BLOCK: u64 = 1 << 20;
+
 /// A number never handed out before in this process (never 0): the stamp of
 /// one FK write into a [`Data`] (see the FK stamp in [`Data`]'s docs).
+///
+/// Each thread takes a block of [`FK_STAMP_BLOCK`] numbers from one shared
+/// counter and hands them out from a thread-local cursor. A shared counter
+/// bumped on every FK made the batch functions' workers contend for its cache
+/// line: on two cores the PUMA's RNEA rows (0.17 µs each) ran at 1.6× instead
+/// of 1.9× the serial speed.
 pub(crate) fn fresh_fk_stamp() -> u64 {
-    static NEXT: AtomicU64 = AtomicU64::new(1);
-    NEXT.fetch_add(1, Ordering::Relaxed)
+    static NEXT_BLOCK: AtomicU64 = AtomicU64::new(1);
+    thread_local! {
+        /// (next stamp, end of this thread's block)
+        static CURSOR: Cell<(u64, u64)> = const { Cell::new((0, 0)) };
+    }
+    CURSOR.with(|c| {
+        let (mut next, mut end) = c.get();
+        if next == end {
+            next = NEXT_BLOCK.fetch_add(1, Ordering::Relaxed) * FK_STAMP_BLOCK;
+            end = next + FK_STAMP_BLOCK;
+        }
+        c.set((next + 1, end));
+        next
+    })
 }
 
 /// Fills `data.x_local`, `data.x_world` and `data.ee` for joint positions `q`.
@@ -448,5 +470,29 @@ impl Model {
         let mut out = DMatrix::zeros(d, self.n());
         analytic_jacobian_dot(self, &mut Data::new(self), q, qd, &mut out)?;
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fk_stamps_are_never_zero_nor_repeated_across_threads() {
+        // each thread runs past the end of its first block, so block refills
+        // are exercised too
+        let per_thread = (FK_STAMP_BLOCK + 10) as usize;
+        let stamps: Vec<Vec<u64>> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..3)
+                .map(|_| s.spawn(move || (0..per_thread).map(|_| fresh_fk_stamp()).collect::<Vec<_>>()))
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let mut all: Vec<u64> = stamps.concat();
+        assert_eq!(all.len(), 3 * per_thread);
+        assert!(all.iter().all(|&s| s != 0));
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(all.len(), 3 * per_thread, "a stamp was handed out twice");
     }
 }
