@@ -250,6 +250,141 @@ pub(crate) fn regressor_transpose_mul_after_motion(model: &Model, data: &Data, u
 }
 }
 
+crate::dispatch::avx2_dispatch! {
+/// Ȳ_c = J_c⁻ᵀ Y (n × 10n, paper (30)) without forming Y, after the
+/// reference forward pass ([`crate::dynamics::reference_motion_after_fk`];
+/// FK in `data`), with `jc_inv` = J_c⁻¹ (n × n); `out` is n × 10n.
+///
+/// Row r of Ȳ_c is Yᵀ d_r for the column d_r of J_c⁻¹, so (as in
+/// [`regressor_transpose_mul_after_motion`]) its block i is A_iᵀ U_i^r with
+/// U_i^r = X_i U_{i−1}^r + S_i d_r,i, the body velocity of the joint rates
+/// d_r, and A_i body i's regressor (formed once, its zero blocks skipped).
+/// All n rows go together: U_i is a 6 × n array whose rows are the six
+/// components over r, so the transform by X_i and the contraction with A_i
+/// are axpys of length n (SIMD-friendly) and block i of Ȳ_c is written
+/// column by column. The multiplications are about those of forming Y and
+/// multiplying it by J_c⁻ᵀ (n² (row, body) pairs of ~65 against n(n+1)/2
+/// pairs for Y plus 5n²(n+1) for the product), without Y written and read
+/// back; n = 1..=7 run with the array on the stack, larger n row by row.
+pub(crate) fn constraint_regressor_after_motion(model: &Model, data: &mut Data, jc_inv: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    let n = model.n();
+    for i in 0..n {
+        data.reg_a[i] = body_regressor(&data.a[i], &data.v[i], &data.w[i]);
+    }
+    let (d, y) = (jc_inv.as_slice(), out.as_mut_slice());
+    match n {
+        6 => constraint_regressor_fixed::<6>(model, data, d, y),
+        7 => constraint_regressor_fixed::<7>(model, data, d, y),
+        5 => constraint_regressor_fixed::<5>(model, data, d, y),
+        4 => constraint_regressor_fixed::<4>(model, data, d, y),
+        3 => constraint_regressor_fixed::<3>(model, data, d, y),
+        2 => constraint_regressor_fixed::<2>(model, data, d, y),
+        1 => constraint_regressor_fixed::<1>(model, data, d, y),
+        _ => constraint_regressor_by_rows(model, data, d, y),
+    }
+}
+}
+
+/// The rows of body i's regressor A_i (rows `(ang, lin)`) that can be nonzero
+/// in parameter column c: the mass column has no angular rows, the
+/// rotational-inertia columns no linear rows.
+#[inline(always)]
+fn body_regressor_rows(c: usize) -> std::ops::Range<usize> {
+    match c {
+        0 => 3..6,
+        1..=3 => 0..6,
+        _ => 0..3,
+    }
+}
+
+/// [`constraint_regressor_after_motion`] for n = N with U_i (6 × N) on the
+/// stack; `d` = J_c⁻¹ and `y` = Ȳ_c column-major.
+#[inline(always)]
+fn constraint_regressor_fixed<const N: usize>(model: &Model, data: &Data, d: &[f64], y: &mut [f64]) {
+    let mut u = [[0.0f64; N]; 6];
+    for (i, ((b, x), ai)) in model.bodies.iter().zip(&data.x_local).zip(&data.reg_a).enumerate() {
+        if i > 0 {
+            // U ← X_i U: ang ← Rᵀ ang, lin ← Rᵀ (lin − p × ang)
+            let (r, p) = (&x.rot, &x.pos);
+            let mut t = [[0.0f64; N]; 3];
+            for c in 0..N {
+                let (a0, a1, a2) = (u[0][c], u[1][c], u[2][c]);
+                t[0][c] = u[3][c] - (p.y * a2 - p.z * a1);
+                t[1][c] = u[4][c] - (p.z * a0 - p.x * a2);
+                t[2][c] = u[5][c] - (p.x * a1 - p.y * a0);
+            }
+            let mut next = [[0.0f64; N]; 6];
+            for j in 0..3 {
+                let (r0, r1, r2) = (r[(0, j)], r[(1, j)], r[(2, j)]);
+                for c in 0..N {
+                    next[j][c] = r0 * u[0][c] + r1 * u[1][c] + r2 * u[2][c];
+                    next[3 + j][c] = r0 * t[0][c] + r1 * t[1][c] + r2 * t[2][c];
+                }
+            }
+            u = next;
+        }
+        // + S_i d_r,i for every r: row i of J_c⁻¹
+        let s = b.motion_subspace();
+        let sv = [s.ang.x, s.ang.y, s.ang.z, s.lin.x, s.lin.y, s.lin.z];
+        for (uk, &sk) in u.iter_mut().zip(&sv) {
+            if sk != 0.0 {
+                for (c, ukc) in uk.iter_mut().enumerate() {
+                    *ukc += sk * d[c * N + i];
+                }
+            }
+        }
+        // block i of Ȳ_c: column 10i + c is Σ_k A_i[k][c] U[k] over the rows
+        // k of body_regressor_rows(c), each column group with its own
+        // constant row range (so that the loops unroll)
+        let block = &mut y[PARAMS_PER_BODY * i * N..PARAMS_PER_BODY * (i + 1) * N];
+        let (mass, rest) = block.split_at_mut(N);
+        let (first, rot) = rest.split_at_mut(3 * N);
+        combine_rows(mass, &u, ai, 0, 3..6);
+        for (c, col) in first.chunks_exact_mut(N).enumerate() {
+            combine_rows(col, &u, ai, 1 + c, 0..6);
+        }
+        for (c, col) in rot.chunks_exact_mut(N).enumerate() {
+            combine_rows(col, &u, ai, 4 + c, 0..3);
+        }
+    }
+}
+
+/// col = Σ_{k ∈ rows} A[k][c] U[k] (a column of [`constraint_regressor_fixed`]'s block).
+#[inline(always)]
+fn combine_rows<const N: usize>(
+    col: &mut [f64],
+    u: &[[f64; N]; 6],
+    a: &BodyRegressor,
+    c: usize,
+    rows: std::ops::Range<usize>,
+) {
+    let mut acc = [0.0f64; N];
+    for k in rows {
+        let a = a[k][c];
+        for (acc_r, ukr) in acc.iter_mut().zip(&u[k]) {
+            *acc_r += a * ukr;
+        }
+    }
+    col.copy_from_slice(&acc);
+}
+
+/// [`constraint_regressor_after_motion`] for any n, one row r of Ȳ_c at a time.
+fn constraint_regressor_by_rows(model: &Model, data: &Data, d: &[f64], y: &mut [f64]) {
+    let n = model.n();
+    for r in 0..n {
+        let d_r = &d[r * n..(r + 1) * n];
+        let mut u_par = Motion::ZERO;
+        for (i, ((b, x), ai)) in model.bodies.iter().zip(&data.x_local).zip(&data.reg_a).enumerate() {
+            let u = x.motion_to_child(&u_par) + b.motion_subspace().scale(d_r[i]);
+            let sv = [u.ang.x, u.ang.y, u.ang.z, u.lin.x, u.lin.y, u.lin.z];
+            for c in 0..PARAMS_PER_BODY {
+                y[(PARAMS_PER_BODY * i + c) * n + r] = body_regressor_rows(c).map(|k| sv[k] * ai[k][c]).sum();
+            }
+            u_par = u;
+        }
+    }
+}
+
 /// Yᵀ u for the Slotine–Li regressor Y(q, q̇, q̇_r, q̈_r) of [`regressor`]
 /// (10n, the inertial columns), computed in O(n) without forming Y
 /// ([`regressor_transpose_mul_after_motion`] gives the identity).

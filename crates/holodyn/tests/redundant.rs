@@ -98,17 +98,17 @@ fn off(a: [f64; 3], d: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]]
 }
 
+fn planar_links() -> [PlanarLink; 4] {
+    [
+        PlanarLink::rod(0.8, 2.0),
+        PlanarLink::rod(0.6, 1.5),
+        PlanarLink::rod(0.5, 1.0),
+        PlanarLink::rod(0.4, 0.6),
+    ]
+}
+
 fn planar4() -> Model {
-    planar(
-        &[
-            PlanarLink::rod(0.8, 2.0),
-            PlanarLink::rod(0.6, 1.5),
-            PlanarLink::rod(0.5, 1.0),
-            PlanarLink::rod(0.4, 0.6),
-        ],
-        None,
-    )
-    .unwrap()
+    planar(&planar_links(), None).unwrap()
 }
 
 const PLANAR4_Q: [f64; 4] = [0.3, 0.6, -0.4, 0.5];
@@ -178,6 +178,8 @@ fn so100_case(so: &Model) -> Case {
         &SO100_Q,
     )
 }
+
+const PUMA_Q: [f64; 6] = [0.3, -0.6, 0.4, 0.5, 0.8, -0.3];
 
 fn random9_case() -> Case {
     let model = common::random_chain(9, Some(4), 41);
@@ -329,6 +331,64 @@ fn p3_extended_regressor_matches_model_side_and_inverse_dynamics() {
             let y = cs.y_c() * &theta;
             let err = (&y - DVector::from_vec(f.clone())).norm() / DVector::from_vec(f).norm().max(1.0);
             assert!(err < 1e-9, "{}: Y_ext Theta vs J_ext^-T tau: {err:.3e}", case.label);
+        }
+    }
+}
+
+/// Ȳ_c entry by entry against J_c⁻ᵀ Y with Y the joint-space regressor formed
+/// explicitly (Ȳ_c is computed row by row without Y): a check of every
+/// column, not only of Ȳ_c Θ as [P3] is.
+#[test]
+fn the_constraint_regressor_is_jc_inv_transpose_times_the_joint_regressor() {
+    let mut rng = SplitMix64::new(29);
+    // besides the redundant arms: the non-redundant PUMA, planar arms of n = 2
+    // and 3, random chains of n = 6 (a prismatic joint) and 8, so that every
+    // size path of the kernel runs
+    let mut all = cases();
+    let puma = puma560();
+    let e = ee(&puma, &PUMA_Q);
+    let sphere: Arc<dyn Surface> = Arc::new(Sphere::new(off(e, [0.8, 0.6, 0.0], 0.33), 0.3).unwrap());
+    all.push(Case::new("puma/sphere", puma, sphere, None, &PUMA_Q));
+    for links in [2, 3] {
+        let model = planar(&planar_links()[..links], None).unwrap();
+        let q0 = &PLANAR4_Q[..links];
+        let e = ee(&model, q0);
+        let line = PlanarLine::new([e[0] + 0.03 * 0.3, e[1] + 0.03], [0.3, 1.0], TaskSpace::PlanarXY).unwrap();
+        all.push(Case::new("planar/line/xy", model, Arc::new(line), None, q0));
+    }
+    for (n, prismatic, seed) in [(6, Some(2), 47), (8, None, 53)] {
+        let model = common::random_chain(n, prismatic, seed);
+        let q0: Vec<f64> = (0..n).map(|i| 0.7 + 0.4 * ((i as f64) * 1.3).sin()).collect();
+        let e = ee(&model, &q0);
+        let plane: Arc<dyn Surface> = Arc::new(Plane::new(off(e, [0.0, 0.0, 1.0], -0.01), [0.1, 0.2, 1.0]).unwrap());
+        all.push(Case::new("random/plane", model, plane, None, &q0));
+    }
+    for case in all {
+        let n = case.model.n();
+        for _ in 0..3 {
+            let (q, qd) = case.state(&mut rng);
+            let mut cs = case.space();
+            let mut data = Data::new(&case.model);
+            cs.update_motion(&case.model, &mut data, &q, &qd).unwrap();
+            let xd_r: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let xdd_r: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            cs.update_regressor(&case.model, &mut data, &xd_r, &xdd_r).unwrap();
+            let mut y = DMatrix::zeros(n, 10 * n);
+            let mut fresh = Data::new(&case.model);
+            holodyn::regressor::regressor(&case.model, &mut fresh, &q, &qd, cs.qd_r(), cs.qdd_r(), &mut y).unwrap();
+            let want = cs.j_c_inv().transpose() * &y;
+            let err = rel_err(cs.y_c(), &want);
+            assert!(err < 1e-13, "{}: Y_c vs J_c^-T Y: {err:.3e}", case.label);
+            // and per column, so that a small column cannot hide in the norm
+            for c in 0..10 * n {
+                let (got, exp) = (cs.y_c().column(c), want.column(c));
+                let scale = want.norm() / (10.0 * n as f64).sqrt();
+                assert!(
+                    (got - exp).norm() <= 1e-13 * scale.max(exp.norm()),
+                    "{}: column {c}",
+                    case.label
+                );
+            }
         }
     }
 }

@@ -41,8 +41,8 @@ use crate::kinematics::{
 };
 use crate::linalg::cholesky_in_place;
 use crate::linalg::{
-    gemm, gemm_into_rows, gemm_tn, gemm_tn_block_upper, inverse_fixed, lower_frobenius_and_inverse, lower_t_mul,
-    lu_in_place, lu_inverse, lu_solve, mat_t_vec, mat_vec, norm1, select_rows, symmetrize,
+    gemm, gemm_into_rows, gemm_tn, inverse_fixed, lower_frobenius_and_inverse, lower_t_mul, lu_in_place, lu_inverse,
+    lu_solve, mat_t_vec, mat_vec, norm1, select_rows, symmetrize,
 };
 use crate::model::{Model, TaskSpace, PARAMS_PER_BODY};
 
@@ -151,7 +151,6 @@ pub struct ConstraintSpace {
     zeros: Vec<f64>,
     qd_r: Vec<f64>,
     qdd_r: Vec<f64>,
-    y: DMatrix<f64>,
     y_c: DMatrix<f64>,
 }
 
@@ -266,7 +265,6 @@ impl ConstraintSpace {
             zeros: vec![0.0; n],
             qd_r: vec![0.0; n],
             qdd_r: vec![0.0; n],
-            y: DMatrix::zeros(n, PARAMS_PER_BODY * n),
             y_c: DMatrix::zeros(n, PARAMS_PER_BODY * n),
         };
         if let Some(q_ref) = &options.null_space.reference {
@@ -490,12 +488,10 @@ impl ConstraintSpace {
         if !self.fk_current(model, data) {
             self.fk_at_q(model, data);
         }
-        crate::regressor::regressor_after_fk(model, data, &self.qd, &self.qd_r, &self.qdd_r, &mut self.y);
-        // Ȳ_c = J_c⁻ᵀ Y with the explicit inverse of the last update (one product,
-        // cheaper than 10n triangular solves), skipping the structural zeros of
-        // Y (its column block j vanishes below row j: about 40% of the terms at n = 6)
-        self.tmp_a.tr_copy_from(&self.j_c_inv);
-        gemm_tn_block_upper(&mut self.y_c, &self.tmp_a, &self.y, PARAMS_PER_BODY);
+        // Ȳ_c = J_c⁻ᵀ Y with the explicit inverse of the last update, all rows
+        // at once from the reference forward pass (Y itself is never formed)
+        crate::dynamics::reference_motion_after_fk(model, data, &self.qd, &self.qd_r, &self.qdd_r, true);
+        crate::regressor::constraint_regressor_after_motion(model, data, &self.j_c_inv, &mut self.y_c);
         Ok(())
     }
 

@@ -166,61 +166,6 @@ pub(crate) fn gemm_tn(c: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) 
     }
 }
 
-/// C ← Aᵀ Y for the joint-space regressor Y, with `at` = Aᵀ (n × n) given:
-/// Y is n × b·n and its column block j (columns b·j..b·(j+1))
-/// is zero below row j — the regressor of a serial chain, where body j's
-/// parameters act on joints 0..=j only. Skips those structural zeros (about
-/// half the products) and runs each column as axpys on contiguous columns of
-/// Aᵀ. Allocation-free.
-pub(crate) fn gemm_tn_block_upper(c: &mut DMatrix<f64>, at: &DMatrix<f64>, y: &DMatrix<f64>, block: usize) {
-    let n = at.nrows();
-    assert!(at.ncols() == n && y.nrows() == n && c.nrows() == n && c.ncols() == y.ncols());
-    match n {
-        6 => block_upper_fixed::<6>(c, at, y, block),
-        7 => block_upper_fixed::<7>(c, at, y, block),
-        3 => block_upper_fixed::<3>(c, at, y, block),
-        2 => block_upper_fixed::<2>(c, at, y, block),
-        5 => block_upper_fixed::<5>(c, at, y, block),
-        4 => block_upper_fixed::<4>(c, at, y, block),
-        _ => {
-            let at = at.as_slice();
-            for (col, (cj, yj)) in c
-                .as_mut_slice()
-                .chunks_exact_mut(n)
-                .zip(y.as_slice().chunks_exact(n))
-                .enumerate()
-            {
-                let rows = (col / block + 1).min(n);
-                cj.fill(0.0);
-                for (i, &yi) in yj[..rows].iter().enumerate() {
-                    for (ci, ai) in cj.iter_mut().zip(&at[i * n..(i + 1) * n]) {
-                        *ci += yi * ai;
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// [`gemm_tn_block_upper`] with the columns of Aᵀ as stack vectors of a fixed size.
-fn block_upper_fixed<const N: usize>(c: &mut DMatrix<f64>, at: &DMatrix<f64>, y: &DMatrix<f64>, block: usize) {
-    let cols: [nalgebra::SVector<f64, N>; N] =
-        std::array::from_fn(|i| nalgebra::SVector::<f64, N>::from_column_slice(&at.as_slice()[i * N..(i + 1) * N]));
-    for (col, (cj, yj)) in c
-        .as_mut_slice()
-        .chunks_exact_mut(N)
-        .zip(y.as_slice().chunks_exact(N))
-        .enumerate()
-    {
-        let rows = (col / block + 1).min(N);
-        let mut acc = nalgebra::SVector::<f64, N>::zeros();
-        for i in 0..rows {
-            acc += cols[i] * yj[i];
-        }
-        cj.copy_from_slice(acc.as_slice());
-    }
-}
-
 /// C ← α op(A) B + β C for a square N×N A (op = transpose when `T`), with
 /// stack-allocated fixed-size matrices.
 fn fixed_columns<const N: usize, const T: bool>(
@@ -847,22 +792,6 @@ mod tests {
                     assert_eq!(s[(i, k)].to_bits(), v.to_bits(), "n = {n}");
                 }
             }
-        }
-    }
-
-    /// Skipping the structural zeros of a serial chain's regressor gives the
-    /// full product's values (the same nonzero terms in the same order).
-    #[test]
-    fn block_upper_product_is_the_full_one() {
-        let mut rng = crate::prng::SplitMix64::new(17);
-        let mut rnd = || rng.uniform(-0.5, 0.5);
-        for n in 2..=8 {
-            let a = DMatrix::from_fn(n, n, |_, _| rnd());
-            let y = DMatrix::from_fn(n, 10 * n, |i, j| if i <= j / 10 { rnd() } else { 0.0 });
-            let (mut full, mut skip) = (DMatrix::zeros(n, 10 * n), DMatrix::zeros(n, 10 * n));
-            gemm_tn(&mut full, &a, &y);
-            gemm_tn_block_upper(&mut skip, &a.transpose(), &y, 10);
-            assert_eq!(full, skip, "n = {n}");
         }
     }
 
