@@ -190,6 +190,33 @@ mod tests {
         }
     }
 
+    /// The fixed-size solves are the general loop, bit for bit, and solve
+    /// L Lᵀ x = b (residual at rounding level).
+    #[test]
+    fn fixed_size_cholesky_solve_is_the_general_one_bitwise() {
+        let mut rng = crate::prng::SplitMix64::new(11);
+        let mut rnd = || rng.uniform(-0.5, 0.5);
+        for n in 1..=8 {
+            for _ in 0..20 {
+                let b = DMatrix::from_fn(n, n, |_, _| rnd());
+                let a = &b * b.transpose() + DMatrix::identity(n, n) * 0.1;
+                let mut l = a.clone();
+                cholesky_in_place(&mut l).unwrap();
+                let rhs: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                let (mut fast, mut general) = (rhs.clone(), rhs.clone());
+                cholesky_solve_in_place(&l, &mut fast);
+                cholesky_solve_dyn(&l, &mut general);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&general), "n = {n}");
+                let r = &a * nalgebra::DVector::from_column_slice(&fast) - nalgebra::DVector::from_column_slice(&rhs);
+                assert!(
+                    r.norm() < 1e-12 * (1.0 + a.norm() * nalgebra::DVector::from_column_slice(&fast).norm()),
+                    "n = {n}"
+                );
+            }
+        }
+    }
+
     /// The fixed-size Cholesky is the general loop, bit for bit, on
     /// positive-definite matrices and on failing ones (same pivot, same
     /// partial factor).
@@ -369,6 +396,46 @@ fn cholesky_fixed<const N: usize>(a: &mut DMatrix<f64>) -> Result<(), (usize, f6
 /// Solves L Lᵀ x = b in place (x holds b on entry) with the factor from
 /// [`cholesky_in_place`].
 pub fn cholesky_solve_in_place(l: &DMatrix<f64>, x: &mut [f64]) {
+    match l.nrows() {
+        1 => return cholesky_solve_fixed::<1>(l, x),
+        6 => return cholesky_solve_fixed::<6>(l, x),
+        7 => return cholesky_solve_fixed::<7>(l, x),
+        2 => return cholesky_solve_fixed::<2>(l, x),
+        3 => return cholesky_solve_fixed::<3>(l, x),
+        5 => return cholesky_solve_fixed::<5>(l, x),
+        4 => return cholesky_solve_fixed::<4>(l, x),
+        _ => {}
+    }
+    cholesky_solve_dyn(l, x)
+}
+
+/// [`cholesky_solve_in_place`] for a fixed size N: the same operations in
+/// the same order as [`cholesky_solve_dyn`] (so the same bits), with indexing
+/// the compiler resolves. The plant solves with the n × n factor of M and the
+/// m × m one of the contact Schur complement (m = 1 for a surface) at every
+/// RK4 stage.
+#[inline]
+fn cholesky_solve_fixed<const N: usize>(l: &DMatrix<f64>, x: &mut [f64]) {
+    let (l, x) = (&l.as_slice()[..N * N], &mut x[..N]);
+    // l[(i, k)] is l[k * N + i] (column-major)
+    for i in 0..N {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[k * N + i] * x[k];
+        }
+        x[i] = s / l[i * N + i];
+    }
+    for i in (0..N).rev() {
+        let mut s = x[i];
+        for k in (i + 1)..N {
+            s -= l[i * N + k] * x[k];
+        }
+        x[i] = s / l[i * N + i];
+    }
+}
+
+/// [`cholesky_solve_in_place`] for any size.
+fn cholesky_solve_dyn(l: &DMatrix<f64>, x: &mut [f64]) {
     let n = l.nrows();
     for i in 0..n {
         let mut s = x[i];
