@@ -57,9 +57,14 @@ pub struct IkSolution {
     pub residual: f64,
 }
 
-/// Wraps an angle difference to (−π, π].
+/// Wraps an angle difference to (−π, π]. A difference already in the range
+/// (the case at every control step) is returned as it is, without the
+/// rounding of a round trip through x + π (and without the `fmod`).
 pub fn wrap_angle(x: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
+    if x > -PI && x <= PI {
+        return x;
+    }
     let y = (x + PI).rem_euclid(TAU) - PI;
     if y <= -PI {
         y + TAU
@@ -306,4 +311,31 @@ fn rejected(lambda: &mut f64, step: &[f64], q: &[f64], solved: bool) -> bool {
 
 fn norm(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wrap_angle;
+    use std::f64::consts::{PI, TAU};
+
+    #[test]
+    fn wrap_angle_keeps_angles_in_range_exactly_and_wraps_the_others() {
+        for x in [0.0, 1e-300, -1e-20, 1.0, -3.0, PI, -PI + 1e-15, 3.14159] {
+            assert_eq!(wrap_angle(x).to_bits(), x.to_bits(), "{x}");
+        }
+        // −π is outside (−π, π]: it maps to π
+        assert_eq!(wrap_angle(-PI), PI);
+        for (x, want) in [
+            (TAU + 0.5, 0.5),
+            (-TAU - 0.5, -0.5),
+            (3.0 * PI, PI),
+            (7.0, 7.0 - TAU),
+            (-4.0, TAU - 4.0),
+        ] {
+            let y = wrap_angle(x);
+            assert!(y > -PI && y <= PI && (y - want).abs() < 1e-14, "{x}: {y} vs {want}");
+        }
+        assert!(wrap_angle(f64::NAN).is_nan());
+        assert!(wrap_angle(f64::INFINITY).is_nan());
+    }
 }
