@@ -6,7 +6,8 @@
 //! and the Householder reflection of the rank-revealing QR behind the base
 //! parameters and least-squares identification; in [`dense`], the n × n
 //! kernels of the constraint layer (LU, products, fixed-size inverses, the
-//! Householder QR of the null space, row selection).
+//! Householder QR of the null space, row selection); in [`sym4`], the
+//! smallest eigenvalue of a symmetric 4×4 (cyclic Jacobi).
 //! (nalgebra's own dynamic products allocate packing buffers, its fixed-size
 //! routines need the size at compile time.)
 
@@ -14,6 +15,8 @@ use nalgebra::DMatrix;
 
 mod dense;
 pub(crate) use dense::*;
+mod sym4;
+pub use sym4::{sym4_min_eigenvalue, MAX_SWEEPS as SYM4_MAX_SWEEPS};
 
 /// out = A x.
 #[inline]

@@ -623,26 +623,22 @@ impl Simulation {
 }
 
 /// The smallest eigenvalue of one body's 4×4 pseudo-inertia (the logged
-/// `pseudo_inertia_min_eig`), NaN for non-finite parameters (an eigen-solver
-/// does not converge on NaN/inf). Eigenvalues only: nalgebra runs the same
-/// tridiagonalisation and QR sweeps as for the full decomposition without
-/// accumulating the eigenvectors, so the same values.
+/// `pseudo_inertia_min_eig`) by the fixed-size Jacobi kernel
+/// [`crate::linalg::sym4_min_eigenvalue`] (within a few ε‖J‖_F of the exact
+/// value), NaN for non-finite parameters.
 fn pseudo_inertia_min_eig(p: &[f64]) -> f64 {
-    let j = crate::physical::pseudo_inertia(p);
-    if j.iter().all(|v| v.is_finite()) {
-        j.symmetric_eigenvalues().min()
-    } else {
-        f64::NAN
-    }
+    crate::linalg::sym4_min_eigenvalue(&crate::physical::pseudo_inertia(p).into())
 }
 
 #[cfg(test)]
 mod tests {
-    /// The eigenvalues-only minimum is the one of the full decomposition, bit
-    /// for bit, on the bodies of two robots and on perturbed (also
-    /// non-physical) parameter sets.
+    /// The logged margin against nalgebra's full `SymmetricEigen` on the
+    /// bodies of two robots and on perturbed (also non-physical) parameter
+    /// sets: within 12 ε‖J‖_F (the kernel's 4 plus nalgebra's own error of up
+    /// to 8, see [`crate::linalg::sym4_min_eigenvalue`]); NaN for NaN or
+    /// infinite parameters.
     #[test]
-    fn min_eig_without_eigenvectors_is_the_full_decompositions() {
+    fn min_eig_matches_nalgebras_decomposition() {
         let mut rng = crate::prng::SplitMix64::new(5);
         let mut rnd = || rng.uniform(-0.5, 0.5);
         let mut sets = Vec::new();
@@ -659,16 +655,27 @@ mod tests {
             for body in theta.chunks_exact(crate::model::PARAMS_PER_BODY) {
                 sets.push(body.to_vec());
                 for scale in [1e-3, 0.1, 1.0] {
-                    sets.push(body.iter().map(|v| v + scale * rnd() * (1.0 + v.abs())).collect());
+                    for _ in 0..50 {
+                        sets.push(body.iter().map(|v| v + scale * rnd() * (1.0 + v.abs())).collect());
+                    }
                 }
             }
         }
         for p in &sets {
-            let want = nalgebra::SymmetricEigen::new(crate::physical::pseudo_inertia(p))
-                .eigenvalues
-                .min();
-            assert_eq!(super::pseudo_inertia_min_eig(p).to_bits(), want.to_bits(), "{p:?}");
+            let j = crate::physical::pseudo_inertia(p);
+            let want = nalgebra::SymmetricEigen::new(j).eigenvalues.min();
+            let got = super::pseudo_inertia_min_eig(p);
+            assert!(
+                (got - want).abs() <= 12.0 * f64::EPSILON * j.norm(),
+                "{p:?}: {got:e} vs {want:e}"
+            );
         }
-        assert!(super::pseudo_inertia_min_eig(&[f64::NAN; 10]).is_nan());
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for k in 0..crate::model::PARAMS_PER_BODY {
+                let mut p = sets[0].clone();
+                p[k] = bad;
+                assert!(super::pseudo_inertia_min_eig(&p).is_nan(), "{bad} at {k}");
+            }
+        }
     }
 }
