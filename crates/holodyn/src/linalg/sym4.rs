@@ -21,7 +21,7 @@
 //! divisions and ~20 multiplications and additions, ~50 instructions; the
 //! Kato–Temple test (~40) only after a sweep whose rotations were all small
 //! ([`KT_GATE`]). On the pseudo-inertias of the PUMA 560 closed-loop
-//! benchmark: 1–5 sweeps, ~16 rotations, ~1,190 instructions per call,
+//! benchmark: 1–5 sweeps, ~16 rotations, ~1,170 instructions per call,
 //! against ~2,650 for nalgebra's `symmetric_eigenvalues` (benches/README.md);
 //! a diagonal matrix costs one sweep of comparisons and is returned bit for
 //! bit.
@@ -131,7 +131,10 @@ pub(crate) fn sym4_min_eigenvalue_sweeps(a: &[[f64; 4]; 4]) -> (f64, usize) {
 /// λ₂ ≥ d₍₂₎ − ‖E‖_F (d₍₂₎ the second-smallest diagonal entry, E the
 /// off-diagonal part), so β = d₍₂₎ − ‖E‖_F, g = β − ρ > 0 and ‖r‖² ≤ tol·g
 /// suffice. Never true for a repeated smallest diagonal entry (g ≤ 0): then
-/// the sweeps run until all off-diagonal entries are negligible.
+/// the sweeps run until all off-diagonal entries are negligible. (Rounding
+/// in g matters only when g is within a few u·s of 0; then ‖r‖ ≤ a few u·s
+/// and, by Weyl, λ_min ≥ min(ρ, d₍₂₎ − ‖E‖_F) − ‖r‖ is within a few u·s of
+/// ρ all the same.)
 #[inline(always)]
 fn min_isolated(u: &[f64; 10], tol: f64) -> bool {
     let d = [u[idx(0, 0)], u[idx(1, 1)], u[idx(2, 2)], u[idx(3, 3)]];
