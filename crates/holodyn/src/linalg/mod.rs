@@ -16,7 +16,7 @@ use nalgebra::DMatrix;
 mod dense;
 pub(crate) use dense::*;
 mod sym4;
-pub use sym4::{sym4_min_eigenvalue, MAX_SWEEPS as SYM4_MAX_SWEEPS};
+pub use sym4::sym4_min_eigenvalue;
 
 /// out = A x.
 #[inline]
