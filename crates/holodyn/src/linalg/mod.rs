@@ -15,11 +15,27 @@ use nalgebra::DMatrix;
 mod dense;
 pub(crate) use dense::*;
 
-/// out = A x.
+/// out = A x. Matrices of 2–7 rows (every J_a, J_c, J_c⁻¹) go through
+/// [`mat_vec_fixed`]: the same sums in the same order, so the same bits.
 #[inline]
 pub fn mat_vec(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
     let r = a.nrows();
     debug_assert!(a.ncols() == x.len() && out.len() == r);
+    match r {
+        6 => return mat_vec_fixed::<6>(a, x, out),
+        7 => return mat_vec_fixed::<7>(a, x, out),
+        3 => return mat_vec_fixed::<3>(a, x, out),
+        2 => return mat_vec_fixed::<2>(a, x, out),
+        5 => return mat_vec_fixed::<5>(a, x, out),
+        4 => return mat_vec_fixed::<4>(a, x, out),
+        _ => {}
+    }
+    mat_vec_dyn(a, x, out)
+}
+
+/// [`mat_vec`] for any size.
+fn mat_vec_dyn(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
+    let r = a.nrows();
     out.fill(0.0);
     for (c, col) in a.as_slice().chunks_exact(r).enumerate() {
         let xc = x[c];
@@ -27,6 +43,20 @@ pub fn mat_vec(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
             *o += v * xc;
         }
     }
+}
+
+/// [`mat_vec`] with columns of a fixed length N: out = Σ_c A[:, c] x_c,
+/// accumulated from zero column by column as there, on a stack vector.
+#[inline]
+fn mat_vec_fixed<const N: usize>(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
+    let mut acc = [0.0f64; N];
+    for (col, &xc) in a.as_slice().chunks_exact(N).zip(x) {
+        let col: &[f64; N] = col.try_into().expect("N rows");
+        for (o, v) in acc.iter_mut().zip(col) {
+            *o += v * xc;
+        }
+    }
+    out.copy_from_slice(&acc);
 }
 
 /// out = Aᵀ x.
@@ -187,6 +217,30 @@ mod tests {
         let want = a.transpose() * nalgebra::DVector::from_row_slice(&y);
         for j in 0..4 {
             assert!((out[j] - 1.0 - want[j]).abs() < 1e-14);
+        }
+    }
+
+    /// The fixed-size A x is the general loop, bit for bit (rows 2–7, any
+    /// column count, with exact zeros and negative zeros in A and x).
+    #[test]
+    fn fixed_size_mat_vec_is_the_general_one_bitwise() {
+        let mut rng = crate::prng::SplitMix64::new(11);
+        for r in 2..=7 {
+            for c in [1, 2, r, 7, 9] {
+                let a = DMatrix::from_fn(r, c, |i, j| match (i + 2 * j) % 7 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    _ => rng.uniform(-2.0, 2.0),
+                });
+                let x: Vec<f64> = (0..c)
+                    .map(|j| if j == 1 { -0.0 } else { rng.uniform(-1.0, 1.0) })
+                    .collect();
+                let (mut got, mut want) = (vec![9.0; r], vec![9.0; r]);
+                mat_vec(&a, &x, &mut got);
+                mat_vec_dyn(&a, &x, &mut want);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{r} x {c}");
+            }
         }
     }
 
