@@ -41,8 +41,9 @@ use crate::kinematics::{
 };
 use crate::linalg::cholesky_in_place;
 use crate::linalg::{
-    gemm, gemm_into_rows, gemm_tn, gemm_tn_block_upper, inverse_fixed, lower_frobenius_and_inverse, lower_t_mul,
-    lu_in_place, lu_inverse, lu_solve, mat_t_vec, mat_vec, norm1, select_rows, symmetrize,
+    block_identity_product, gemm, gemm_into_rows, gemm_tn, gemm_tn_block_upper, inverse_fixed,
+    lower_frobenius_and_inverse, lower_t_mul, lu_in_place, lu_inverse, lu_solve, mat_t_vec, mat_vec, norm1,
+    select_rows, symmetrize,
 };
 use crate::model::{Model, TaskSpace, PARAMS_PER_BODY};
 
@@ -97,6 +98,8 @@ pub struct ConstraintSpace {
     k: usize,
     /// k = n = d, every coordinate controlled: the square, unselected evaluation
     square: bool,
+    /// b = d − [`Surface::pass_through`]: the size of J_φ's leading block
+    lead: usize,
     controlled: Vec<usize>,
     free: Vec<usize>,
     stage: Stage,
@@ -204,6 +207,7 @@ impl ConstraintSpace {
         let (n, m, d, k) = (model.n(), surface.m(), surface.dim(), sel.k());
         let square = k == n && n == d && sel.is_all();
         let null = (n > k).then(|| NullSpace::new(n, k));
+        let lead = d - surface.pass_through().min(d);
         if options.null_space.reference.is_some() && null.is_none() {
             return Err(Error::Invalid(format!(
                 "null_space.reference: model '{}' has no null space on surface '{}' (n = {n} joints, k = {k} \
@@ -222,6 +226,7 @@ impl ConstraintSpace {
             d,
             k,
             square,
+            lead,
             controlled: sel.controlled,
             free: sel.free,
             stage: Stage::Empty,
@@ -320,10 +325,15 @@ impl ConstraintSpace {
             // velocities: ṗ = J_a q̇, Ẋ_c = J_c q̇
             mat_vec(&self.j_a, qd, &mut self.p_dot);
             mat_vec(&self.j_c, qd, &mut self.x_c_dot);
-            // J̇_c = J̇_φ J_a + J_φ J̇_a
+            // J̇_c = J̇_φ J_a + J_φ J̇_a, from the leading blocks when the
+            // surface passes coordinates through
             self.surface.eval_dot(&self.p, &self.p_dot, &mut self.j_phi_dot)?;
-            gemm(&mut self.j_c_dot, 1.0, &self.j_phi_dot, &self.j_a, 0.0);
-            gemm(&mut self.j_c_dot, 1.0, &self.j_phi, &self.j_a_dot, 1.0);
+            debug_assert!(is_block_identity(&self.j_phi_dot, self.lead, false));
+            let rate = Some((&self.j_phi_dot, &self.j_a_dot));
+            if block_identity_product(&mut self.j_c_dot, self.lead, &self.j_phi, &self.j_a, rate).is_none() {
+                gemm(&mut self.j_c_dot, 1.0, &self.j_phi_dot, &self.j_a, 0.0);
+                gemm(&mut self.j_c_dot, 1.0, &self.j_phi, &self.j_a_dot, 1.0);
+            }
         } else {
             // ṗ = J_a q̇ (d), [Ẋ_c; ν] = J_ext q̇ (n)
             mat_vec(&self.j_a, qd, &mut self.p_dot);
@@ -684,7 +694,12 @@ impl ConstraintSpace {
         };
         check_orthogonality_value(self.surface.name(), &self.p, r)?;
         if self.square {
-            gemm(&mut self.j_c, 1.0, &self.j_phi, &self.j_a, 0.0);
+            // J_c = J_φ J_a (20), from the leading block when the surface
+            // passes coordinates through
+            debug_assert!(is_block_identity(&self.j_phi, self.lead, true));
+            if block_identity_product(&mut self.j_c, self.lead, &self.j_phi, &self.j_a, None).is_none() {
+                gemm(&mut self.j_c, 1.0, &self.j_phi, &self.j_a, 0.0);
+            }
         } else {
             // every coordinate controlled: the rows of J_φ J_a straight into J_ext
             let direct = self.free.is_empty() && gemm_into_rows(&mut self.j_c, &self.j_phi, &self.j_a, None).is_some();
@@ -1055,6 +1070,25 @@ impl ConstraintSpace {
 /// have to be reused by another model for two to be confused).
 fn model_key(model: &Model) -> (usize, usize) {
     (model as *const Model as usize, model.bodies.as_ptr() as usize)
+}
+
+/// Whether the square `a` is diag(A₁₁, I) (`tail_identity`) or diag(A₁₁, 0)
+/// with a b × b A₁₁: what [`Surface::pass_through`] promises of J_φ and J̇_φ
+/// (checked in debug builds).
+fn is_block_identity(a: &DMatrix<f64>, b: usize, tail_identity: bool) -> bool {
+    let d = a.nrows();
+    (0..d).all(|i| {
+        (0..d).all(|j| {
+            let v = a[(i, j)];
+            if i < b && j < b {
+                true
+            } else if i == j && tail_identity {
+                v == 1.0
+            } else {
+                v == 0.0
+            }
+        })
+    })
 }
 
 /// Ē_f = [I_m; 0] ∈ ℝ^{n×m} of (25).

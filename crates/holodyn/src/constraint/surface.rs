@@ -47,6 +47,16 @@ pub trait Surface: Send + Sync {
     fn is_angle(&self, _i: usize) -> bool {
         false
     }
+    /// How many trailing task coordinates Φ passes through unchanged (0 by
+    /// default): a promise that, with b = dim − `pass_through()`,
+    /// x_c,i = p_i for i ≥ b, J_φ = diag(J_φ,11, I) and
+    /// J̇_φ = diag(J̇_φ,11, 0) with b × b leading blocks — the Euler angles of
+    /// the spatial surfaces (3) and φ of the planar ones with n = 3 (1). The
+    /// constraint space then forms J_c = J_φ J_a and J̇_c (20), (21) from the
+    /// leading blocks only (the other rows are those of J_a and J̇_a).
+    fn pass_through(&self) -> usize {
+        0
+    }
     /// Checks the orthogonality condition (12) J_p J_fᵀ = 0 at `p`; returns
     /// the largest relative residual |J_p,i · J_f,j| / (‖J_p,i‖ ‖J_f,j‖), or an
     /// error naming the surface and the residual when it exceeds
@@ -283,6 +293,10 @@ impl Surface for Plane {
     fn is_angle(&self, i: usize) -> bool {
         i >= 3
     }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
+    }
 }
 
 /// A sphere touched from outside (n = 6, m = 1).
@@ -374,6 +388,10 @@ impl Surface for Sphere {
     fn is_angle(&self, i: usize) -> bool {
         i >= 1
     }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
+    }
 }
 
 /// A circular cylinder touched from outside (n = 6, m = 1).
@@ -450,6 +468,10 @@ impl Surface for Cylinder {
     }
     fn is_angle(&self, i: usize) -> bool {
         i == 1 || i >= 3
+    }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
     }
 }
 
@@ -532,6 +554,10 @@ impl Surface for Edge {
     }
     fn is_angle(&self, i: usize) -> bool {
         i >= 3
+    }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
     }
 }
 
@@ -620,6 +646,10 @@ impl Surface for PlanarLine {
     fn is_angle(&self, i: usize) -> bool {
         i == 2
     }
+    /// φ when n = 3 (planar_orientation).
+    fn pass_through(&self) -> usize {
+        self.dim - 2
+    }
 }
 
 /// A circle in the plane touched from outside (n = 2 or 3, m = 1).
@@ -683,6 +713,10 @@ impl Surface for PlanarCircle {
     }
     fn is_angle(&self, i: usize) -> bool {
         i >= 1
+    }
+    /// φ when n = 3 (planar_orientation).
+    fn pass_through(&self) -> usize {
+        self.dim - 2
     }
 }
 

@@ -596,6 +596,65 @@ pub(crate) fn gemm_into_rows(
     Some(())
 }
 
+/// The product with a d × d A = diag(A₁₁, I) whose last d − b rows and
+/// columns are the identity's (A₁₁ b × b, zero off the diagonal blocks):
+/// `out` ← A X = [A₁₁ X₁; X₂] for a d × n X split after row b, or with `rate`
+/// = (Ȧ, Ẋ), Ȧ = diag(Ȧ₁₁, 0), `out` ← Ȧ X + A Ẋ = [Ȧ₁₁ X₁ + A₁₁ Ẋ₁; Ẋ₂].
+/// Only A₁₁ and Ȧ₁₁ are read. The leading rows are the same nalgebra
+/// column products as [`gemm`]'s over the first b terms, so they equal the
+/// full product's up to the sign of an exact zero (the full one adds the
+/// zero blocks' ±0 terms), and so do the copied rows. Fixed sizes
+/// (d, b) = (6, 3) and (3, 2); `None` for others.
+pub(crate) fn block_identity_product(
+    out: &mut DMatrix<f64>,
+    b: usize,
+    a: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+    rate: Option<(&DMatrix<f64>, &DMatrix<f64>)>,
+) -> Option<()> {
+    fn go<const D: usize, const B: usize>(
+        out: &mut DMatrix<f64>,
+        a: &DMatrix<f64>,
+        x: &DMatrix<f64>,
+        rate: Option<(&DMatrix<f64>, &DMatrix<f64>)>,
+    ) {
+        let lead = |m: &DMatrix<f64>| nalgebra::SMatrix::<f64, B, B>::from_fn(|i, j| m[(i, j)]);
+        let head = |v: &[f64]| nalgebra::SVector::<f64, B>::from_column_slice(&v[..B]);
+        let a11 = lead(a);
+        let rate = rate.map(|(a_dot, x_dot)| (lead(a_dot), x_dot));
+        for (c, (oc, xc)) in out
+            .as_mut_slice()
+            .chunks_exact_mut(D)
+            .zip(x.as_slice().chunks_exact(D))
+            .enumerate()
+        {
+            match &rate {
+                None => {
+                    oc[..B].copy_from_slice((a11 * head(xc)).as_slice());
+                    oc[B..].copy_from_slice(&xc[B..]);
+                }
+                Some((a11_dot, x_dot)) => {
+                    let xdc = &x_dot.as_slice()[c * D..(c + 1) * D];
+                    let r = a11_dot * head(xc) + a11 * head(xdc);
+                    oc[..B].copy_from_slice(r.as_slice());
+                    oc[B..].copy_from_slice(&xdc[B..]);
+                }
+            }
+        }
+    }
+    let d = a.nrows();
+    assert!(a.ncols() == d && x.nrows() == d && out.nrows() == d && out.ncols() == x.ncols());
+    if let Some((a_dot, x_dot)) = rate {
+        assert!(a_dot.shape() == a.shape() && x_dot.shape() == x.shape());
+    }
+    match (d, b) {
+        (6, 3) => go::<6, 3>(out, a, x, rate),
+        (3, 2) => go::<3, 2>(out, a, x, rate),
+        _ => return None,
+    }
+    Some(())
+}
+
 /// out ← Lᵀ X for a lower-triangular L (the strict upper triangle is not
 /// read), square, out of place. Allocation-free.
 pub(crate) fn lower_t_mul(out: &mut DMatrix<f64>, l: &DMatrix<f64>, x: &DMatrix<f64>) {
@@ -864,6 +923,49 @@ mod tests {
             gemm_tn_block_upper(&mut skip, &a.transpose(), &y, 10);
             assert_eq!(full, skip, "n = {n}");
         }
+    }
+
+    /// The block product is the full product [`gemm`] of the block-diagonal
+    /// A (and Ȧ B + A Ḃ): equal entries (`==`, so ±0 alike), bit for bit
+    /// wherever they are not zero; the sizes it does not handle say so.
+    #[test]
+    fn block_identity_product_is_the_full_one() {
+        let mut rng = crate::prng::SplitMix64::new(23);
+        let mut rnd = || rng.uniform(-1.0, 1.0);
+        for (d, b) in [(6, 3), (3, 2)] {
+            let block = |v: f64, i: usize, j: usize, tail: f64| {
+                if i < b && j < b {
+                    v
+                } else if i == j {
+                    tail
+                } else {
+                    0.0
+                }
+            };
+            for trial in 0..20 {
+                let a = DMatrix::from_fn(d, d, |i, j| block(rnd(), i, j, 1.0));
+                let a_dot = DMatrix::from_fn(d, d, |i, j| block(rnd(), i, j, 0.0));
+                // some exact zeros in X, as in the rows of J_a a joint does not move
+                let x = DMatrix::from_fn(d, d, |i, j| if (i + j + trial) % 5 == 0 { 0.0 } else { rnd() });
+                let x_dot = DMatrix::from_fn(d, d, |_, _| rnd());
+                let (mut full, mut got) = (DMatrix::zeros(d, d), DMatrix::zeros(d, d));
+                gemm(&mut full, 1.0, &a, &x, 0.0);
+                block_identity_product(&mut got, b, &a, &x, None).unwrap();
+                let same_bits = |p: &DMatrix<f64>, q: &DMatrix<f64>| {
+                    p.iter()
+                        .zip(q.iter())
+                        .all(|(u, v)| u == v && (*u == 0.0 || u.to_bits() == v.to_bits()))
+                };
+                assert!(same_bits(&full, &got), "d = {d}:\n{full}{got}");
+                gemm(&mut full, 1.0, &a_dot, &x, 0.0);
+                gemm(&mut full, 1.0, &a, &x_dot, 1.0);
+                block_identity_product(&mut got, b, &a, &x, Some((&a_dot, &x_dot))).unwrap();
+                assert!(same_bits(&full, &got), "rate, d = {d}:\n{full}{got}");
+            }
+        }
+        let a = DMatrix::identity(6, 6);
+        assert!(block_identity_product(&mut a.clone(), 6, &a, &a, None).is_none());
+        assert!(block_identity_product(&mut a.clone(), 2, &a, &a, None).is_none());
     }
 
     #[test]
