@@ -179,19 +179,19 @@ fn pos3(p: &[f64]) -> Vec3 {
     Vec3::new(p[0], p[1], p[2])
 }
 
-/// Polar coordinates (ρ, θ) of (a, b) = (ρ cos θ, ρ sin θ) and their
-/// gradients with respect to (a, b), and the time derivatives of those
-/// gradients along (ȧ, ḃ).
+/// The radius ρ of (a, b) = (ρ cos θ, ρ sin θ), checked away from the axis;
+/// its methods give what a surface needs of the polar coordinates (ρ, θ), each
+/// only when asked: θ, the gradients with respect to (a, b), and their time
+/// derivatives along (ȧ, ḃ).
 struct Polar {
+    a: f64,
+    b: f64,
+    /// ρ² = a² + b²
+    r2: f64,
     rho: f64,
-    theta: f64,
-    g_rho: [f64; 2],
-    g_theta: [f64; 2],
-    dg_rho: [f64; 2],
-    dg_theta: [f64; 2],
 }
 
-fn polar(name: &str, a: f64, b: f64, da: f64, db: f64) -> Result<Polar> {
+fn polar(name: &str, a: f64, b: f64) -> Result<Polar> {
     let r2 = a * a + b * b;
     let rho = r2.sqrt();
     if !(rho > 1e-12) {
@@ -200,15 +200,38 @@ fn polar(name: &str, a: f64, b: f64, da: f64, db: f64) -> Result<Polar> {
             detail: format!("the angle coordinate is undefined on the axis (radial distance {rho:.3e})"),
         });
     }
-    let rd = a * da + b * db; // ρ ρ̇
-    Ok(Polar {
-        rho,
-        theta: b.atan2(a),
-        g_rho: [a / rho, b / rho],
-        g_theta: [-b / r2, a / r2],
-        dg_rho: [da / rho - a * rd / (rho * r2), db / rho - b * rd / (rho * r2)],
-        dg_theta: [-db / r2 + 2.0 * b * rd / (r2 * r2), da / r2 - 2.0 * a * rd / (r2 * r2)],
-    })
+    Ok(Polar { a, b, r2, rho })
+}
+
+impl Polar {
+    /// θ = atan2(b, a) ∈ (−π, π].
+    fn theta(&self) -> f64 {
+        self.b.atan2(self.a)
+    }
+    /// ∇ρ = (a, b)/ρ.
+    fn g_rho(&self) -> [f64; 2] {
+        [self.a / self.rho, self.b / self.rho]
+    }
+    /// ∇θ = (−b, a)/ρ².
+    fn g_theta(&self) -> [f64; 2] {
+        [-self.b / self.r2, self.a / self.r2]
+    }
+    /// ρ ρ̇ = a ȧ + b ḃ.
+    fn rho_rho_dot(&self, da: f64, db: f64) -> f64 {
+        self.a * da + self.b * db
+    }
+    /// d/dt ∇ρ along (ȧ, ḃ).
+    fn dg_rho(&self, da: f64, db: f64) -> [f64; 2] {
+        let (a, b, rho, r2) = (self.a, self.b, self.rho, self.r2);
+        let rd = self.rho_rho_dot(da, db);
+        [da / rho - a * rd / (rho * r2), db / rho - b * rd / (rho * r2)]
+    }
+    /// d/dt ∇θ along (ȧ, ḃ).
+    fn dg_theta(&self, da: f64, db: f64) -> [f64; 2] {
+        let (a, b, r2) = (self.a, self.b, self.r2);
+        let rd = self.rho_rho_dot(da, db);
+        [-db / r2 + 2.0 * b * rd / (r2 * r2), da / r2 - 2.0 * a * rd / (r2 * r2)]
+    }
 }
 
 // ---------------------------------------------------------------- spatial
@@ -331,10 +354,11 @@ impl Sphere {
         let (sp, cp) = psi.sin_cos();
         (self.centre + Vec3::new(cp * ct, cp * st, sp) * self.radius).into()
     }
-    /// (ρ = ‖d‖, azimuth polar, elevation gradient b/ρ² parts) shared by eval and eval_dot.
-    fn parts(&self, p: &[f64], v: &Vec3) -> Result<(Vec3, Polar, f64)> {
+    /// d = r − c, the polar coordinates of (d_x, d_y) (s = √(d_x² + d_y²) and
+    /// the azimuth θ) and ρ = ‖d‖: what eval and eval_dot share.
+    fn parts(&self, p: &[f64]) -> Result<(Vec3, Polar, f64)> {
         let d = pos3(p) - self.centre;
-        let az = polar("sphere", d.x, d.y, v.x, v.y)?;
+        let az = polar("sphere", d.x, d.y)?;
         Ok((d, az, d.norm()))
     }
 }
@@ -352,14 +376,15 @@ impl Surface for Sphere {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         spatial_orientation(p, x_c, j);
-        let (d, az, rho) = self.parts(p, &Vec3::zeros())?;
+        let (d, az, rho) = self.parts(p)?;
         let s = az.rho;
         let r2 = rho * rho;
+        let g_theta = az.g_theta();
         x_c[0] = self.radius - rho;
-        x_c[1] = az.theta;
+        x_c[1] = az.theta();
         x_c[2] = d.z.atan2(s);
         set_row3(j, 0, &(-d / rho));
-        set_row3(j, 1, &Vec3::new(az.g_theta[0], az.g_theta[1], 0.0));
+        set_row3(j, 1, &Vec3::new(g_theta[0], g_theta[1], 0.0));
         set_row3(j, 2, &(Vec3::new(-d.z * d.x / s, -d.z * d.y / s, s) / r2));
         Ok(())
     }
@@ -367,13 +392,14 @@ impl Surface for Sphere {
         check_args(self, p, p_dot.len(), j_dot)?;
         j_dot.fill(0.0);
         let v = pos3(p_dot);
-        let (d, az, rho) = self.parts(p, &v)?;
+        let (d, az, rho) = self.parts(p)?;
         let s = az.rho;
         let r2 = rho * rho;
         let dd = d.dot(&v);
+        let dg_theta = az.dg_theta(v.x, v.y);
         // d/dt (−d/ρ)
         set_row3(j_dot, 0, &(-v / rho + d * (dd / (rho * r2))));
-        set_row3(j_dot, 1, &Vec3::new(az.dg_theta[0], az.dg_theta[1], 0.0));
+        set_row3(j_dot, 1, &Vec3::new(dg_theta[0], dg_theta[1], 0.0));
         // ∇ψ = b/ρ² with b = (−d_z d_x/s, −d_z d_y/s, s)
         let sd = (d.x * v.x + d.y * v.y) / s;
         let b = Vec3::new(-d.z * d.x / s, -d.z * d.y / s, s);
@@ -429,9 +455,10 @@ impl Cylinder {
         let (s, c) = theta.sin_cos();
         (self.point + (self.u * c + self.w * s) * self.radius + self.axis * h).into()
     }
-    fn polar(&self, p: &[f64], v: &Vec3) -> Result<(Vec3, Polar)> {
+    /// d = r − r₀ and the polar coordinates of (u·d, w·d).
+    fn polar(&self, p: &[f64]) -> Result<(Vec3, Polar)> {
         let d = pos3(p) - self.point;
-        let pol = polar("cylinder", self.u.dot(&d), self.w.dot(&d), self.u.dot(v), self.w.dot(v))?;
+        let pol = polar("cylinder", self.u.dot(&d), self.w.dot(&d))?;
         Ok((d, pol))
     }
 }
@@ -449,21 +476,25 @@ impl Surface for Cylinder {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         spatial_orientation(p, x_c, j);
-        let (d, pol) = self.polar(p, &Vec3::zeros())?;
+        let (d, pol) = self.polar(p)?;
+        let (g_rho, g_theta) = (pol.g_rho(), pol.g_theta());
         x_c[0] = self.radius - pol.rho;
-        x_c[1] = pol.theta;
+        x_c[1] = pol.theta();
         x_c[2] = self.axis.dot(&d);
-        set_row3(j, 0, &(-(self.u * pol.g_rho[0] + self.w * pol.g_rho[1])));
-        set_row3(j, 1, &(self.u * pol.g_theta[0] + self.w * pol.g_theta[1]));
+        set_row3(j, 0, &(-(self.u * g_rho[0] + self.w * g_rho[1])));
+        set_row3(j, 1, &(self.u * g_theta[0] + self.w * g_theta[1]));
         set_row3(j, 2, &self.axis);
         Ok(())
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
         j_dot.fill(0.0);
-        let (_, pol) = self.polar(p, &pos3(p_dot))?;
-        set_row3(j_dot, 0, &(-(self.u * pol.dg_rho[0] + self.w * pol.dg_rho[1])));
-        set_row3(j_dot, 1, &(self.u * pol.dg_theta[0] + self.w * pol.dg_theta[1]));
+        let (_, pol) = self.polar(p)?;
+        let v = pos3(p_dot);
+        let (du, dw) = (self.u.dot(&v), self.w.dot(&v));
+        let (dg_rho, dg_theta) = (pol.dg_rho(du, dw), pol.dg_theta(du, dw));
+        set_row3(j_dot, 0, &(-(self.u * dg_rho[0] + self.w * dg_rho[1])));
+        set_row3(j_dot, 1, &(self.u * dg_theta[0] + self.w * dg_theta[1]));
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
@@ -686,28 +717,24 @@ impl Surface for PlanarCircle {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         planar_orientation(self.dim, p, x_c, j);
-        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1], 0.0, 0.0)?;
+        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1])?;
+        let (g_rho, g_theta) = (pol.g_rho(), pol.g_theta());
         x_c[0] = self.radius - pol.rho;
-        x_c[1] = pol.theta;
+        x_c[1] = pol.theta();
         for c in 0..2 {
-            j[(0, c)] = -pol.g_rho[c];
-            j[(1, c)] = pol.g_theta[c];
+            j[(0, c)] = -g_rho[c];
+            j[(1, c)] = g_theta[c];
         }
         Ok(())
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
         j_dot.fill(0.0);
-        let pol = polar(
-            "planar circle",
-            p[0] - self.centre[0],
-            p[1] - self.centre[1],
-            p_dot[0],
-            p_dot[1],
-        )?;
+        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1])?;
+        let (dg_rho, dg_theta) = (pol.dg_rho(p_dot[0], p_dot[1]), pol.dg_theta(p_dot[0], p_dot[1]));
         for c in 0..2 {
-            j_dot[(0, c)] = -pol.dg_rho[c];
-            j_dot[(1, c)] = pol.dg_theta[c];
+            j_dot[(0, c)] = -dg_rho[c];
+            j_dot[(1, c)] = dg_theta[c];
         }
         Ok(())
     }
