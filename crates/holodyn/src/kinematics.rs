@@ -325,33 +325,9 @@ pub fn task_coordinates(model: &Model, data: &mut Data, q: &[f64], out: &mut [f6
 /// The analytic Jacobian J_a = S⁻¹·J_v (n×n) after FK and `data.jac` are filled.
 /// For planar tasks it selects the rows [v_x, v_y] or [v_x, v_y, ω_z].
 pub(crate) fn analytic_jacobian_after_jac(task: TaskSpace, data: &Data, out: &mut DMatrix<f64>) -> Result<()> {
-    let n = data.n;
-    let jv = &data.jac;
     match task {
-        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
-            let rows: &[usize] = if task == TaskSpace::PlanarXY {
-                &[0, 1]
-            } else {
-                &[0, 1, 5]
-            };
-            for (r, &src) in rows.iter().enumerate() {
-                for c in 0..n {
-                    out[(r, c)] = jv[(src, c)];
-                }
-            }
-        }
-        TaskSpace::Spatial => {
-            let winv = rate_inverse(&EulerTrig::from_rotation(&data.ee.rot), || euler_zyx(&data.ee.rot)[1])?;
-            for (o, j) in out
-                .as_mut_slice()
-                .chunks_exact_mut(6)
-                .zip(jv.as_slice().chunks_exact(6))
-            {
-                let e = winv * Vec3::new(j[3], j[4], j[5]);
-                o[..3].copy_from_slice(&j[..3]);
-                o[3..].copy_from_slice(e.as_slice());
-            }
-        }
+        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => planar_rows(task, &data.jac, out),
+        TaskSpace::Spatial => spatial_j_a(&rate_inverse_at_ee(data)?.1, &data.jac, out),
     }
     Ok(())
 }
@@ -363,42 +339,96 @@ pub(crate) fn analytic_jacobian_dot_after_jac(
     qd: &[f64],
     out: &mut DMatrix<f64>,
 ) -> Result<()> {
-    let n = data.n;
-    let (jv, jd) = (&data.jac, &data.jac_dot);
     match task {
-        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
-            let rows: &[usize] = if task == TaskSpace::PlanarXY {
-                &[0, 1]
-            } else {
-                &[0, 1, 5]
-            };
-            for (r, &src) in rows.iter().enumerate() {
-                for c in 0..n {
-                    out[(r, c)] = jd[(src, c)];
-                }
-            }
-        }
+        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => planar_rows(task, &data.jac_dot, out),
         TaskSpace::Spatial => {
-            let trig = EulerTrig::from_rotation(&data.ee.rot);
-            let winv = rate_inverse(&trig, || euler_zyx(&data.ee.rot)[1])?;
-            let mut omega = Vec3::zeros();
-            for (j, &v) in jv.as_slice().chunks_exact(6).zip(qd) {
-                omega += Vec3::new(j[3], j[4], j[5]) * v;
-            }
-            let psi_dot = winv * omega;
-            let wdot = euler_rate_matrix_dot(&trig, &psi_dot);
-            let k = winv * wdot * winv;
-            let cols = jv.as_slice().chunks_exact(6).zip(jd.as_slice().chunks_exact(6));
-            for (o, (j, d)) in out.as_mut_slice().chunks_exact_mut(6).zip(cols) {
-                let w = Vec3::new(j[3], j[4], j[5]);
-                let wd = Vec3::new(d[3], d[4], d[5]);
-                let e = winv * wd - k * w;
-                o[..3].copy_from_slice(&d[..3]);
-                o[3..].copy_from_slice(e.as_slice());
-            }
+            let (trig, winv) = rate_inverse_at_ee(data)?;
+            spatial_j_a_dot(&trig, &winv, data, qd, out);
         }
     }
     Ok(())
+}
+
+/// J_a and J̇_a together (what [`analytic_jacobian_after_jac`] and
+/// [`analytic_jacobian_dot_after_jac`] give, bit for bit), with S⁻¹ = W⁻¹ of
+/// (3) formed once.
+pub(crate) fn analytic_jacobians_after_jac(
+    task: TaskSpace,
+    data: &Data,
+    qd: &[f64],
+    j_a: &mut DMatrix<f64>,
+    j_a_dot: &mut DMatrix<f64>,
+) -> Result<()> {
+    match task {
+        TaskSpace::PlanarXY | TaskSpace::PlanarXYPhi => {
+            planar_rows(task, &data.jac, j_a);
+            planar_rows(task, &data.jac_dot, j_a_dot);
+        }
+        TaskSpace::Spatial => {
+            let (trig, winv) = rate_inverse_at_ee(data)?;
+            spatial_j_a(&winv, &data.jac, j_a);
+            spatial_j_a_dot(&trig, &winv, data, qd, j_a_dot);
+        }
+    }
+    Ok(())
+}
+
+/// The planar task's rows of a 6 × n Jacobian (or its derivative):
+/// [v_x, v_y] or [v_x, v_y, ω_z].
+fn planar_rows(task: TaskSpace, src: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    let rows: &[usize] = if task == TaskSpace::PlanarXY {
+        &[0, 1]
+    } else {
+        &[0, 1, 5]
+    };
+    for (r, &from) in rows.iter().enumerate() {
+        for c in 0..src.ncols() {
+            out[(r, c)] = src[(from, c)];
+        }
+    }
+}
+
+/// The sines and cosines of α, β at the end-effector's rotation and W⁻¹ of
+/// (3) from them, or the Euler singularity's error.
+fn rate_inverse_at_ee(data: &Data) -> Result<(EulerTrig, Mat3)> {
+    let trig = EulerTrig::from_rotation(&data.ee.rot);
+    let winv = rate_inverse(&trig, || euler_zyx(&data.ee.rot)[1])?;
+    Ok((trig, winv))
+}
+
+/// J_a = S⁻¹ J_v with S⁻¹ = diag(I, W⁻¹): the linear rows copied, the angular
+/// ones through W⁻¹.
+fn spatial_j_a(winv: &Mat3, jv: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    for (o, j) in out
+        .as_mut_slice()
+        .chunks_exact_mut(6)
+        .zip(jv.as_slice().chunks_exact(6))
+    {
+        let e = winv * Vec3::new(j[3], j[4], j[5]);
+        o[..3].copy_from_slice(&j[..3]);
+        o[3..].copy_from_slice(e.as_slice());
+    }
+}
+
+/// J̇_a = S⁻¹ J̇_v − S⁻¹ Ṡ S⁻¹ J_v: the angular rows W⁻¹ ω̇_j − (W⁻¹ Ẇ W⁻¹) ω_j
+/// with Ẇ along Ψ̇ = W⁻¹ ω, ω = J_ω q̇.
+fn spatial_j_a_dot(trig: &EulerTrig, winv: &Mat3, data: &Data, qd: &[f64], out: &mut DMatrix<f64>) {
+    let (jv, jd) = (&data.jac, &data.jac_dot);
+    let mut omega = Vec3::zeros();
+    for (j, &v) in jv.as_slice().chunks_exact(6).zip(qd) {
+        omega += Vec3::new(j[3], j[4], j[5]) * v;
+    }
+    let psi_dot = winv * omega;
+    let wdot = euler_rate_matrix_dot(trig, &psi_dot);
+    let k = winv * wdot * winv;
+    let cols = jv.as_slice().chunks_exact(6).zip(jd.as_slice().chunks_exact(6));
+    for (o, (j, d)) in out.as_mut_slice().chunks_exact_mut(6).zip(cols) {
+        let w = Vec3::new(j[3], j[4], j[5]);
+        let wd = Vec3::new(d[3], d[4], d[5]);
+        let e = winv * wd - k * w;
+        o[..3].copy_from_slice(&d[..3]);
+        o[3..].copy_from_slice(e.as_slice());
+    }
 }
 
 /// Writes the analytic Jacobian J_a = ∂h/∂q (n×n) into `out`.

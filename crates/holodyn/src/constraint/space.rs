@@ -36,7 +36,7 @@ use crate::data::Data;
 use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_after_fk, rnea_after_fk};
 use crate::error::{check_vector, Error, Result};
 use crate::kinematics::{
-    analytic_jacobian_after_jac, analytic_jacobian_dot_after_jac, fill_jacobians_after_fk, fk_unchecked,
+    analytic_jacobian_after_jac, analytic_jacobians_after_jac, fill_jacobians_after_fk, fk_unchecked,
     jacobian_after_fk, task_coordinates_after_fk,
 };
 use crate::linalg::cholesky_in_place;
@@ -317,8 +317,7 @@ impl ConstraintSpace {
         // kinematics: J_a, J̇_a (analytic, Euler-rate aware)
         self.fk_at_q(model, data);
         fill_jacobians_after_fk(model, data, qd);
-        analytic_jacobian_after_jac(self.task, data, &mut self.j_a)?;
-        analytic_jacobian_dot_after_jac(self.task, data, qd, &mut self.j_a_dot)?;
+        analytic_jacobians_after_jac(self.task, data, qd, &mut self.j_a, &mut self.j_a_dot)?;
         self.position_level(data)?;
 
         if self.square {
