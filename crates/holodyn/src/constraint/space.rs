@@ -31,7 +31,7 @@ use nalgebra::{DMatrix, DMatrixView};
 
 use super::null_space::{NullSpace, NullSpaceOptions, ZFailure};
 use super::selection::{orthogonality_residual_rows, task_for_surface, Selection};
-use super::surface::{check_orthogonality_value, orthogonality_residual, Surface};
+use super::surface::{check_orthogonality_value, orthogonality_residual_leading, Surface};
 use crate::data::Data;
 use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_after_fk, rnea_after_fk};
 use crate::error::{check_vector, Error, Result};
@@ -687,7 +687,7 @@ impl ConstraintSpace {
         task_coordinates_after_fk(self.task, &data.ee, &mut self.p);
         self.surface.eval(&self.p, &mut self.x_surf, &mut self.j_phi)?;
         let r = if self.square {
-            orthogonality_residual(&self.j_phi, self.m)
+            orthogonality_residual_leading(&self.j_phi, self.m, self.lead)
         } else {
             orthogonality_residual_rows(&self.j_phi, self.m, &self.controlled)
         };

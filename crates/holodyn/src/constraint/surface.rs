@@ -75,10 +75,20 @@ pub trait Surface: Send + Sync {
 /// The largest relative residual of (12) for a J_φ whose first `m` rows are J_f.
 /// A zero gradient row counts as a failure (J_f and J_p must have full row rank).
 pub fn orthogonality_residual(j_phi: &DMatrix<f64>, m: usize) -> f64 {
+    orthogonality_residual_leading(j_phi, m, j_phi.nrows())
+}
+
+/// [`orthogonality_residual`] of a J_φ = diag(J_φ,11, I) with a b × b leading
+/// block (what [`Surface::pass_through`] promises, b > m): the pairs of rows
+/// within the block, over its b columns. The other pairs are exactly
+/// orthogonal (each row is zero where the other is not), and the columns
+/// left out add only exact zeros to the sums, so the result is the full
+/// one's, bit for bit.
+pub(crate) fn orthogonality_residual_leading(j_phi: &DMatrix<f64>, m: usize, b: usize) -> f64 {
     let mut worst: f64 = 0.0;
     for i in 0..m {
-        for k in m..j_phi.nrows() {
-            let r = pair_residual(j_phi, i, k);
+        for k in m..b {
+            let r = pair_residual_cols(j_phi, i, k, b);
             if !(r <= worst) {
                 worst = r;
             }
@@ -90,8 +100,13 @@ pub fn orthogonality_residual(j_phi: &DMatrix<f64>, m: usize) -> f64 {
 /// |∇x_i · ∇x_k| / (‖∇x_i‖ ‖∇x_k‖) for rows i, k of J_φ: the residual of (12)
 /// between one normal and one tangential coordinate; infinite for a zero row.
 pub(crate) fn pair_residual(j_phi: &DMatrix<f64>, i: usize, k: usize) -> f64 {
+    pair_residual_cols(j_phi, i, k, j_phi.ncols())
+}
+
+/// [`pair_residual`] over the first `cols` columns.
+fn pair_residual_cols(j_phi: &DMatrix<f64>, i: usize, k: usize, cols: usize) -> f64 {
     let (mut dot, mut ni, mut nk) = (0.0, 0.0, 0.0);
-    for c in 0..j_phi.ncols() {
+    for c in 0..cols {
         let (a, b) = (j_phi[(i, c)], j_phi[(k, c)]);
         dot += a * b;
         ni += a * a;
@@ -848,5 +863,55 @@ impl Surface for FnSurface {
     }
     fn is_angle(&self, i: usize) -> bool {
         self.angles.get(i).copied().unwrap_or(false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The built-in surfaces keep what `pass_through` promises at random
+    /// points and velocities (the trailing coordinates copied, J_φ =
+    /// diag(J_φ,11, I), J̇_φ = diag(J̇_φ,11, 0)), and the residual of (12) from
+    /// the leading block is the full one, bit for bit.
+    #[test]
+    fn pass_through_promise_and_leading_residual() {
+        let surfaces: Vec<Box<dyn Surface>> = vec![
+            Box::new(Plane::new([0.1, 0.2, 0.3], [0.0, 0.3, 1.0]).unwrap()),
+            Box::new(Sphere::new([0.2, -0.1, 0.4], 0.3).unwrap()),
+            Box::new(Cylinder::new([0.1, 0.0, 0.2], [0.1, 0.0, 1.0], 0.2).unwrap()),
+            Box::new(Edge::orthogonal([0.0, 0.1, 0.2], [1.0, 1.0, 0.2], [0.0, 0.0, 1.0]).unwrap()),
+            Box::new(PlanarLine::new([2.0, 2.0], [0.3, 1.0], TaskSpace::PlanarXY).unwrap()),
+            Box::new(PlanarLine::new([2.0, 2.0], [0.3, 1.0], TaskSpace::PlanarXYPhi).unwrap()),
+            Box::new(PlanarCircle::new([3.0, 0.0], 0.3, TaskSpace::PlanarXY).unwrap()),
+            Box::new(PlanarCircle::new([3.0, 0.0], 0.3, TaskSpace::PlanarXYPhi).unwrap()),
+        ];
+        let mut rng = crate::prng::SplitMix64::new(5);
+        for s in &surfaces {
+            let (d, b) = (s.dim(), s.dim() - s.pass_through());
+            assert!(b > s.m() && b <= d, "{}", s.name());
+            for _ in 0..50 {
+                let p: Vec<f64> = (0..d).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let pd: Vec<f64> = (0..d).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let (mut x, mut j, mut jd) = (vec![0.0; d], DMatrix::zeros(d, d), DMatrix::zeros(d, d));
+                s.eval(&p, &mut x, &mut j).unwrap();
+                s.eval_dot(&p, &pd, &mut jd).unwrap();
+                assert_eq!(&x[b..], &p[b..], "{}", s.name());
+                for r in 0..d {
+                    for c in 0..d {
+                        if r >= b || c >= b {
+                            let eye = if r == c { 1.0 } else { 0.0 };
+                            assert_eq!(j[(r, c)], eye, "{} J_phi ({r}, {c})", s.name());
+                            assert_eq!(jd[(r, c)], 0.0, "{} J_phi_dot ({r}, {c})", s.name());
+                        }
+                    }
+                }
+                let (full, lead) = (
+                    orthogonality_residual(&j, s.m()),
+                    orthogonality_residual_leading(&j, s.m(), b),
+                );
+                assert_eq!(full.to_bits(), lead.to_bits(), "{}", s.name());
+            }
+        }
     }
 }
