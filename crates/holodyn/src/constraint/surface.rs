@@ -172,10 +172,18 @@ fn perpendicular(n: &Vec3) -> Vec3 {
     (a - n * a.dot(n)).normalize()
 }
 
+/// Zeroes `j` through its contiguous storage: nalgebra's `DMatrix::fill`
+/// walks the entries one at a time with their strides (~270 instructions for
+/// a 6 × 6, callgrind), the slice's fill is a memset.
+#[inline]
+fn zero(j: &mut DMatrix<f64>) {
+    j.as_mut_slice().fill(0.0);
+}
+
 /// Zeroes `j` and writes the identity on the Euler-angle block (rows/cols 3..6).
 #[inline]
 fn spatial_orientation(p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) {
-    j.fill(0.0);
+    zero(j);
     for k in 3..6 {
         x_c[k] = p[k];
         j[(k, k)] = 1.0;
@@ -325,7 +333,7 @@ impl Surface for Plane {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
@@ -405,7 +413,7 @@ impl Surface for Sphere {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         let v = pos3(p_dot);
         let (d, az, rho) = self.parts(p)?;
         let s = az.rho;
@@ -503,7 +511,7 @@ impl Surface for Cylinder {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         let (_, pol) = self.polar(p)?;
         let v = pos3(p_dot);
         let (du, dw) = (self.u.dot(&v), self.w.dot(&v));
@@ -595,7 +603,7 @@ impl Surface for Edge {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
@@ -621,7 +629,7 @@ fn planar_dim(task: TaskSpace, what: &str) -> Result<usize> {
 
 #[inline]
 fn planar_orientation(dim: usize, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) {
-    j.fill(0.0);
+    zero(j);
     if dim == 3 {
         x_c[2] = p[2];
         j[(2, 2)] = 1.0;
@@ -686,7 +694,7 @@ impl Surface for PlanarLine {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
@@ -744,7 +752,7 @@ impl Surface for PlanarCircle {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1])?;
         let (dg_rho, dg_theta) = (pol.dg_rho(p_dot[0], p_dot[1]), pol.dg_theta(p_dot[0], p_dot[1]));
         for c in 0..2 {
