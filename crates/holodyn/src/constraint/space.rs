@@ -207,7 +207,12 @@ impl ConstraintSpace {
         let (n, m, d, k) = (model.n(), surface.m(), surface.dim(), sel.k());
         let square = k == n && n == d && sel.is_all();
         let null = (n > k).then(|| NullSpace::new(n, k));
-        let lead = d - surface.pass_through().min(d);
+        // J_φ's leading block; a promise that would leave no tangential row
+        // in it (b ≤ m) is not used
+        let lead = match d.checked_sub(surface.pass_through()) {
+            Some(b) if b > m => b,
+            _ => d,
+        };
         if options.null_space.reference.is_some() && null.is_none() {
             return Err(Error::Invalid(format!(
                 "null_space.reference: model '{}' has no null space on surface '{}' (n = {n} joints, k = {k} \
