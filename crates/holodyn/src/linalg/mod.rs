@@ -270,6 +270,26 @@ mod tests {
         }
     }
 
+    /// The fixed-size Cholesky solve is the general one, bit for bit.
+    #[test]
+    fn fixed_size_cholesky_solve_is_the_general_one_bitwise() {
+        let mut rng = crate::prng::SplitMix64::new(13);
+        let mut rnd = || rng.uniform(-0.5, 0.5);
+        for n in 2..=7 {
+            for _ in 0..20 {
+                let b = DMatrix::from_fn(n, n, |_, _| rnd());
+                let mut l = &b * b.transpose() + DMatrix::identity(n, n) * 0.1;
+                cholesky_in_place(&mut l).unwrap();
+                let rhs: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                let (mut x, mut y) = (rhs.clone(), rhs.clone());
+                cholesky_solve_in_place(&l, &mut x);
+                cholesky_solve_dyn(&l, &mut y);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&x), bits(&y), "n = {n}");
+            }
+        }
+    }
+
     #[test]
     fn fixed_size_determinant_is_the_general_one_bitwise() {
         let mut rng = crate::prng::SplitMix64::new(3);
@@ -421,8 +441,47 @@ fn cholesky_fixed<const N: usize>(a: &mut DMatrix<f64>) -> Result<(), (usize, f6
 }
 
 /// Solves L Lᵀ x = b in place (x holds b on entry) with the factor from
-/// [`cholesky_in_place`].
+/// [`cholesky_in_place`]. Sizes 2–7 go through [`cholesky_solve_fixed`]
+/// (the same operations in the same order: the same bits).
 pub fn cholesky_solve_in_place(l: &DMatrix<f64>, x: &mut [f64]) {
+    match l.nrows() {
+        6 => return cholesky_solve_fixed::<6>(l, x),
+        7 => return cholesky_solve_fixed::<7>(l, x),
+        3 => return cholesky_solve_fixed::<3>(l, x),
+        2 => return cholesky_solve_fixed::<2>(l, x),
+        5 => return cholesky_solve_fixed::<5>(l, x),
+        4 => return cholesky_solve_fixed::<4>(l, x),
+        _ => {}
+    }
+    cholesky_solve_dyn(l, x)
+}
+
+/// [`cholesky_solve_in_place`] for a fixed size N: the forward and back
+/// substitutions on a stack copy of x, reading L through fixed-length
+/// columns (no bounds checks left).
+fn cholesky_solve_fixed<const N: usize>(l: &DMatrix<f64>, x: &mut [f64]) {
+    // col[k][i] = l[(i, k)]
+    let col: [&[f64; N]; N] = std::array::from_fn(|k| l.as_slice()[k * N..(k + 1) * N].try_into().expect("N rows"));
+    let mut y: [f64; N] = (&*x).try_into().expect("N entries");
+    for i in 0..N {
+        let mut s = y[i];
+        for k in 0..i {
+            s -= col[k][i] * y[k];
+        }
+        y[i] = s / col[i][i];
+    }
+    for i in (0..N).rev() {
+        let mut s = y[i];
+        for k in (i + 1)..N {
+            s -= col[i][k] * y[k];
+        }
+        y[i] = s / col[i][i];
+    }
+    x.copy_from_slice(&y);
+}
+
+/// [`cholesky_solve_in_place`] for any size.
+fn cholesky_solve_dyn(l: &DMatrix<f64>, x: &mut [f64]) {
     let n = l.nrows();
     for i in 0..n {
         let mut s = x[i];
