@@ -47,6 +47,16 @@ pub trait Surface: Send + Sync {
     fn is_angle(&self, _i: usize) -> bool {
         false
     }
+    /// How many trailing task coordinates Φ passes through unchanged (0 by
+    /// default): a promise that, with b = dim − `pass_through()`,
+    /// x_c,i = p_i for i ≥ b, J_φ = diag(J_φ,11, I) and
+    /// J̇_φ = diag(J̇_φ,11, 0) with b × b leading blocks — the Euler angles of
+    /// the spatial surfaces (3) and φ of the planar ones with n = 3 (1). The
+    /// constraint space then forms J_c = J_φ J_a and J̇_c (20), (21) from the
+    /// leading blocks only (the other rows are those of J_a and J̇_a).
+    fn pass_through(&self) -> usize {
+        0
+    }
     /// Checks the orthogonality condition (12) J_p J_fᵀ = 0 at `p`; returns
     /// the largest relative residual |J_p,i · J_f,j| / (‖J_p,i‖ ‖J_f,j‖), or an
     /// error naming the surface and the residual when it exceeds
@@ -65,10 +75,20 @@ pub trait Surface: Send + Sync {
 /// The largest relative residual of (12) for a J_φ whose first `m` rows are J_f.
 /// A zero gradient row counts as a failure (J_f and J_p must have full row rank).
 pub fn orthogonality_residual(j_phi: &DMatrix<f64>, m: usize) -> f64 {
+    orthogonality_residual_leading(j_phi, m, j_phi.nrows())
+}
+
+/// [`orthogonality_residual`] of a J_φ = diag(J_φ,11, I) with a b × b leading
+/// block (what [`Surface::pass_through`] promises, b > m): the pairs of rows
+/// within the block, over its b columns. The other pairs are exactly
+/// orthogonal (each row is zero where the other is not), and the columns
+/// left out add only exact zeros to the sums, so the result is the full
+/// one's, bit for bit.
+pub(crate) fn orthogonality_residual_leading(j_phi: &DMatrix<f64>, m: usize, b: usize) -> f64 {
     let mut worst: f64 = 0.0;
     for i in 0..m {
-        for k in m..j_phi.nrows() {
-            let r = pair_residual(j_phi, i, k);
+        for k in m..b {
+            let r = pair_residual_cols(j_phi, i, k, b);
             if !(r <= worst) {
                 worst = r;
             }
@@ -80,8 +100,13 @@ pub fn orthogonality_residual(j_phi: &DMatrix<f64>, m: usize) -> f64 {
 /// |∇x_i · ∇x_k| / (‖∇x_i‖ ‖∇x_k‖) for rows i, k of J_φ: the residual of (12)
 /// between one normal and one tangential coordinate; infinite for a zero row.
 pub(crate) fn pair_residual(j_phi: &DMatrix<f64>, i: usize, k: usize) -> f64 {
+    pair_residual_cols(j_phi, i, k, j_phi.ncols())
+}
+
+/// [`pair_residual`] over the first `cols` columns.
+fn pair_residual_cols(j_phi: &DMatrix<f64>, i: usize, k: usize, cols: usize) -> f64 {
     let (mut dot, mut ni, mut nk) = (0.0, 0.0, 0.0);
-    for c in 0..j_phi.ncols() {
+    for c in 0..cols {
         let (a, b) = (j_phi[(i, c)], j_phi[(k, c)]);
         dot += a * b;
         ni += a * a;
@@ -147,10 +172,18 @@ fn perpendicular(n: &Vec3) -> Vec3 {
     (a - n * a.dot(n)).normalize()
 }
 
+/// Zeroes `j` through its contiguous storage: nalgebra's `DMatrix::fill`
+/// walks the entries one at a time with their strides (~270 instructions for
+/// a 6 × 6, callgrind), the slice's fill is a memset.
+#[inline]
+fn zero(j: &mut DMatrix<f64>) {
+    j.as_mut_slice().fill(0.0);
+}
+
 /// Zeroes `j` and writes the identity on the Euler-angle block (rows/cols 3..6).
 #[inline]
 fn spatial_orientation(p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) {
-    j.fill(0.0);
+    zero(j);
     for k in 3..6 {
         x_c[k] = p[k];
         j[(k, k)] = 1.0;
@@ -169,19 +202,19 @@ fn pos3(p: &[f64]) -> Vec3 {
     Vec3::new(p[0], p[1], p[2])
 }
 
-/// Polar coordinates (ρ, θ) of (a, b) = (ρ cos θ, ρ sin θ) and their
-/// gradients with respect to (a, b), and the time derivatives of those
-/// gradients along (ȧ, ḃ).
+/// The radius ρ of (a, b) = (ρ cos θ, ρ sin θ), checked away from the axis;
+/// its methods give what a surface needs of the polar coordinates (ρ, θ), each
+/// only when asked: θ, the gradients with respect to (a, b), and their time
+/// derivatives along (ȧ, ḃ).
 struct Polar {
+    a: f64,
+    b: f64,
+    /// ρ² = a² + b²
+    r2: f64,
     rho: f64,
-    theta: f64,
-    g_rho: [f64; 2],
-    g_theta: [f64; 2],
-    dg_rho: [f64; 2],
-    dg_theta: [f64; 2],
 }
 
-fn polar(name: &str, a: f64, b: f64, da: f64, db: f64) -> Result<Polar> {
+fn polar(name: &str, a: f64, b: f64) -> Result<Polar> {
     let r2 = a * a + b * b;
     let rho = r2.sqrt();
     if !(rho > 1e-12) {
@@ -190,15 +223,38 @@ fn polar(name: &str, a: f64, b: f64, da: f64, db: f64) -> Result<Polar> {
             detail: format!("the angle coordinate is undefined on the axis (radial distance {rho:.3e})"),
         });
     }
-    let rd = a * da + b * db; // ρ ρ̇
-    Ok(Polar {
-        rho,
-        theta: b.atan2(a),
-        g_rho: [a / rho, b / rho],
-        g_theta: [-b / r2, a / r2],
-        dg_rho: [da / rho - a * rd / (rho * r2), db / rho - b * rd / (rho * r2)],
-        dg_theta: [-db / r2 + 2.0 * b * rd / (r2 * r2), da / r2 - 2.0 * a * rd / (r2 * r2)],
-    })
+    Ok(Polar { a, b, r2, rho })
+}
+
+impl Polar {
+    /// θ = atan2(b, a) ∈ (−π, π].
+    fn theta(&self) -> f64 {
+        self.b.atan2(self.a)
+    }
+    /// ∇ρ = (a, b)/ρ.
+    fn g_rho(&self) -> [f64; 2] {
+        [self.a / self.rho, self.b / self.rho]
+    }
+    /// ∇θ = (−b, a)/ρ².
+    fn g_theta(&self) -> [f64; 2] {
+        [-self.b / self.r2, self.a / self.r2]
+    }
+    /// ρ ρ̇ = a ȧ + b ḃ.
+    fn rho_rho_dot(&self, da: f64, db: f64) -> f64 {
+        self.a * da + self.b * db
+    }
+    /// d/dt ∇ρ along (ȧ, ḃ).
+    fn dg_rho(&self, da: f64, db: f64) -> [f64; 2] {
+        let (a, b, rho, r2) = (self.a, self.b, self.rho, self.r2);
+        let rd = self.rho_rho_dot(da, db);
+        [da / rho - a * rd / (rho * r2), db / rho - b * rd / (rho * r2)]
+    }
+    /// d/dt ∇θ along (ȧ, ḃ).
+    fn dg_theta(&self, da: f64, db: f64) -> [f64; 2] {
+        let (a, b, r2) = (self.a, self.b, self.r2);
+        let rd = self.rho_rho_dot(da, db);
+        [-db / r2 + 2.0 * b * rd / (r2 * r2), da / r2 - 2.0 * a * rd / (r2 * r2)]
+    }
 }
 
 // ---------------------------------------------------------------- spatial
@@ -277,11 +333,15 @@ impl Surface for Plane {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
         i >= 3
+    }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
     }
 }
 
@@ -317,10 +377,11 @@ impl Sphere {
         let (sp, cp) = psi.sin_cos();
         (self.centre + Vec3::new(cp * ct, cp * st, sp) * self.radius).into()
     }
-    /// (ρ = ‖d‖, azimuth polar, elevation gradient b/ρ² parts) shared by eval and eval_dot.
-    fn parts(&self, p: &[f64], v: &Vec3) -> Result<(Vec3, Polar, f64)> {
+    /// d = r − c, the polar coordinates of (d_x, d_y) (s = √(d_x² + d_y²) and
+    /// the azimuth θ) and ρ = ‖d‖: what eval and eval_dot share.
+    fn parts(&self, p: &[f64]) -> Result<(Vec3, Polar, f64)> {
         let d = pos3(p) - self.centre;
-        let az = polar("sphere", d.x, d.y, v.x, v.y)?;
+        let az = polar("sphere", d.x, d.y)?;
         Ok((d, az, d.norm()))
     }
 }
@@ -338,28 +399,30 @@ impl Surface for Sphere {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         spatial_orientation(p, x_c, j);
-        let (d, az, rho) = self.parts(p, &Vec3::zeros())?;
+        let (d, az, rho) = self.parts(p)?;
         let s = az.rho;
         let r2 = rho * rho;
+        let g_theta = az.g_theta();
         x_c[0] = self.radius - rho;
-        x_c[1] = az.theta;
+        x_c[1] = az.theta();
         x_c[2] = d.z.atan2(s);
         set_row3(j, 0, &(-d / rho));
-        set_row3(j, 1, &Vec3::new(az.g_theta[0], az.g_theta[1], 0.0));
+        set_row3(j, 1, &Vec3::new(g_theta[0], g_theta[1], 0.0));
         set_row3(j, 2, &(Vec3::new(-d.z * d.x / s, -d.z * d.y / s, s) / r2));
         Ok(())
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         let v = pos3(p_dot);
-        let (d, az, rho) = self.parts(p, &v)?;
+        let (d, az, rho) = self.parts(p)?;
         let s = az.rho;
         let r2 = rho * rho;
         let dd = d.dot(&v);
+        let dg_theta = az.dg_theta(v.x, v.y);
         // d/dt (−d/ρ)
         set_row3(j_dot, 0, &(-v / rho + d * (dd / (rho * r2))));
-        set_row3(j_dot, 1, &Vec3::new(az.dg_theta[0], az.dg_theta[1], 0.0));
+        set_row3(j_dot, 1, &Vec3::new(dg_theta[0], dg_theta[1], 0.0));
         // ∇ψ = b/ρ² with b = (−d_z d_x/s, −d_z d_y/s, s)
         let sd = (d.x * v.x + d.y * v.y) / s;
         let b = Vec3::new(-d.z * d.x / s, -d.z * d.y / s, s);
@@ -373,6 +436,10 @@ impl Surface for Sphere {
     }
     fn is_angle(&self, i: usize) -> bool {
         i >= 1
+    }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
     }
 }
 
@@ -411,9 +478,10 @@ impl Cylinder {
         let (s, c) = theta.sin_cos();
         (self.point + (self.u * c + self.w * s) * self.radius + self.axis * h).into()
     }
-    fn polar(&self, p: &[f64], v: &Vec3) -> Result<(Vec3, Polar)> {
+    /// d = r − r₀ and the polar coordinates of (u·d, w·d).
+    fn polar(&self, p: &[f64]) -> Result<(Vec3, Polar)> {
         let d = pos3(p) - self.point;
-        let pol = polar("cylinder", self.u.dot(&d), self.w.dot(&d), self.u.dot(v), self.w.dot(v))?;
+        let pol = polar("cylinder", self.u.dot(&d), self.w.dot(&d))?;
         Ok((d, pol))
     }
 }
@@ -431,25 +499,33 @@ impl Surface for Cylinder {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         spatial_orientation(p, x_c, j);
-        let (d, pol) = self.polar(p, &Vec3::zeros())?;
+        let (d, pol) = self.polar(p)?;
+        let (g_rho, g_theta) = (pol.g_rho(), pol.g_theta());
         x_c[0] = self.radius - pol.rho;
-        x_c[1] = pol.theta;
+        x_c[1] = pol.theta();
         x_c[2] = self.axis.dot(&d);
-        set_row3(j, 0, &(-(self.u * pol.g_rho[0] + self.w * pol.g_rho[1])));
-        set_row3(j, 1, &(self.u * pol.g_theta[0] + self.w * pol.g_theta[1]));
+        set_row3(j, 0, &(-(self.u * g_rho[0] + self.w * g_rho[1])));
+        set_row3(j, 1, &(self.u * g_theta[0] + self.w * g_theta[1]));
         set_row3(j, 2, &self.axis);
         Ok(())
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
-        let (_, pol) = self.polar(p, &pos3(p_dot))?;
-        set_row3(j_dot, 0, &(-(self.u * pol.dg_rho[0] + self.w * pol.dg_rho[1])));
-        set_row3(j_dot, 1, &(self.u * pol.dg_theta[0] + self.w * pol.dg_theta[1]));
+        zero(j_dot);
+        let (_, pol) = self.polar(p)?;
+        let v = pos3(p_dot);
+        let (du, dw) = (self.u.dot(&v), self.w.dot(&v));
+        let (dg_rho, dg_theta) = (pol.dg_rho(du, dw), pol.dg_theta(du, dw));
+        set_row3(j_dot, 0, &(-(self.u * dg_rho[0] + self.w * dg_rho[1])));
+        set_row3(j_dot, 1, &(self.u * dg_theta[0] + self.w * dg_theta[1]));
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
         i == 1 || i >= 3
+    }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
     }
 }
 
@@ -527,11 +603,15 @@ impl Surface for Edge {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
         i >= 3
+    }
+    /// α, β, γ (spatial_orientation).
+    fn pass_through(&self) -> usize {
+        3
     }
 }
 
@@ -549,7 +629,7 @@ fn planar_dim(task: TaskSpace, what: &str) -> Result<usize> {
 
 #[inline]
 fn planar_orientation(dim: usize, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) {
-    j.fill(0.0);
+    zero(j);
     if dim == 3 {
         x_c[2] = p[2];
         j[(2, 2)] = 1.0;
@@ -614,11 +694,15 @@ impl Surface for PlanarLine {
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
+        zero(j_dot);
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
         i == 2
+    }
+    /// φ when n = 3 (planar_orientation).
+    fn pass_through(&self) -> usize {
+        self.dim - 2
     }
 }
 
@@ -656,33 +740,33 @@ impl Surface for PlanarCircle {
     fn eval(&self, p: &[f64], x_c: &mut [f64], j: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, x_c.len(), j)?;
         planar_orientation(self.dim, p, x_c, j);
-        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1], 0.0, 0.0)?;
+        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1])?;
+        let (g_rho, g_theta) = (pol.g_rho(), pol.g_theta());
         x_c[0] = self.radius - pol.rho;
-        x_c[1] = pol.theta;
+        x_c[1] = pol.theta();
         for c in 0..2 {
-            j[(0, c)] = -pol.g_rho[c];
-            j[(1, c)] = pol.g_theta[c];
+            j[(0, c)] = -g_rho[c];
+            j[(1, c)] = g_theta[c];
         }
         Ok(())
     }
     fn eval_dot(&self, p: &[f64], p_dot: &[f64], j_dot: &mut DMatrix<f64>) -> Result<()> {
         check_args(self, p, p_dot.len(), j_dot)?;
-        j_dot.fill(0.0);
-        let pol = polar(
-            "planar circle",
-            p[0] - self.centre[0],
-            p[1] - self.centre[1],
-            p_dot[0],
-            p_dot[1],
-        )?;
+        zero(j_dot);
+        let pol = polar("planar circle", p[0] - self.centre[0], p[1] - self.centre[1])?;
+        let (dg_rho, dg_theta) = (pol.dg_rho(p_dot[0], p_dot[1]), pol.dg_theta(p_dot[0], p_dot[1]));
         for c in 0..2 {
-            j_dot[(0, c)] = -pol.dg_rho[c];
-            j_dot[(1, c)] = pol.dg_theta[c];
+            j_dot[(0, c)] = -dg_rho[c];
+            j_dot[(1, c)] = dg_theta[c];
         }
         Ok(())
     }
     fn is_angle(&self, i: usize) -> bool {
         i >= 1
+    }
+    /// φ when n = 3 (planar_orientation).
+    fn pass_through(&self) -> usize {
+        self.dim - 2
     }
 }
 
@@ -787,5 +871,55 @@ impl Surface for FnSurface {
     }
     fn is_angle(&self, i: usize) -> bool {
         self.angles.get(i).copied().unwrap_or(false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The built-in surfaces keep what `pass_through` promises at random
+    /// points and velocities (the trailing coordinates copied, J_φ =
+    /// diag(J_φ,11, I), J̇_φ = diag(J̇_φ,11, 0)), and the residual of (12) from
+    /// the leading block is the full one, bit for bit.
+    #[test]
+    fn pass_through_promise_and_leading_residual() {
+        let surfaces: Vec<Box<dyn Surface>> = vec![
+            Box::new(Plane::new([0.1, 0.2, 0.3], [0.0, 0.3, 1.0]).unwrap()),
+            Box::new(Sphere::new([0.2, -0.1, 0.4], 0.3).unwrap()),
+            Box::new(Cylinder::new([0.1, 0.0, 0.2], [0.1, 0.0, 1.0], 0.2).unwrap()),
+            Box::new(Edge::orthogonal([0.0, 0.1, 0.2], [1.0, 1.0, 0.2], [0.0, 0.0, 1.0]).unwrap()),
+            Box::new(PlanarLine::new([2.0, 2.0], [0.3, 1.0], TaskSpace::PlanarXY).unwrap()),
+            Box::new(PlanarLine::new([2.0, 2.0], [0.3, 1.0], TaskSpace::PlanarXYPhi).unwrap()),
+            Box::new(PlanarCircle::new([3.0, 0.0], 0.3, TaskSpace::PlanarXY).unwrap()),
+            Box::new(PlanarCircle::new([3.0, 0.0], 0.3, TaskSpace::PlanarXYPhi).unwrap()),
+        ];
+        let mut rng = crate::prng::SplitMix64::new(5);
+        for s in &surfaces {
+            let (d, b) = (s.dim(), s.dim() - s.pass_through());
+            assert!(b > s.m() && b <= d, "{}", s.name());
+            for _ in 0..50 {
+                let p: Vec<f64> = (0..d).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let pd: Vec<f64> = (0..d).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let (mut x, mut j, mut jd) = (vec![0.0; d], DMatrix::zeros(d, d), DMatrix::zeros(d, d));
+                s.eval(&p, &mut x, &mut j).unwrap();
+                s.eval_dot(&p, &pd, &mut jd).unwrap();
+                assert_eq!(&x[b..], &p[b..], "{}", s.name());
+                for r in 0..d {
+                    for c in 0..d {
+                        if r >= b || c >= b {
+                            let eye = if r == c { 1.0 } else { 0.0 };
+                            assert_eq!(j[(r, c)], eye, "{} J_phi ({r}, {c})", s.name());
+                            assert_eq!(jd[(r, c)], 0.0, "{} J_phi_dot ({r}, {c})", s.name());
+                        }
+                    }
+                }
+                let (full, lead) = (
+                    orthogonality_residual(&j, s.m()),
+                    orthogonality_residual_leading(&j, s.m(), b),
+                );
+                assert_eq!(full.to_bits(), lead.to_bits(), "{}", s.name());
+            }
+        }
     }
 }
