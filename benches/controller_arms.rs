@@ -15,6 +15,10 @@ use holodyn::Data;
 mod robots;
 
 fn bench(c: &mut Criterion) {
+    // HOLODYN_NO_AVX2=1: the baseline kernels, for callgrind (as in closed_loop.rs)
+    if std::env::var_os("HOLODYN_NO_AVX2").is_some() {
+        holodyn::dispatch::set_avx2(false);
+    }
     for (name, model) in robots::bench_robots() {
         if name == "ur5" || name == "panda" {
             bench_robot(c, name, &model);
