@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use holodyn::constraint::{solve_ik, ConstraintSpace, IkOptions, PlanarLine, Surface};
 use holodyn::control::{
-    estimate_model, sampled_loop_gain, Controller, ControllerConfig, Desired, Gains, Mode, SampledLoop, StepStatus,
+    sampled_loop_gain, Controller, ControllerConfig, Desired, Gains, Mode, SampledLoop, StepStatus,
 };
 use holodyn::robots::{planar, PlanarLink};
 use holodyn::sim::{SimConfig, Simulation, Status, Trajectory};
