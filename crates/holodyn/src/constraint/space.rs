@@ -344,14 +344,17 @@ impl ConstraintSpace {
             }
             // J̇_φ J_a + J_φ J̇_a (the selected rows), then Ż
             self.surface.eval_dot(&self.p, &self.p_dot, &mut self.j_phi_dot)?;
+            debug_assert!(is_block_identity(&self.j_phi_dot, self.lead, false));
+            let rate = Some((&self.j_phi_dot, &self.j_a_dot));
             let direct = self.free.is_empty()
-                && gemm_into_rows(
-                    &mut self.j_c_dot,
-                    &self.j_phi_dot,
-                    &self.j_a,
-                    Some((&self.j_phi, &self.j_a_dot)),
-                )
-                .is_some();
+                && (block_identity_product(&mut self.j_c_dot, self.lead, &self.j_phi, &self.j_a, rate).is_some()
+                    || gemm_into_rows(
+                        &mut self.j_c_dot,
+                        &self.j_phi_dot,
+                        &self.j_a,
+                        Some((&self.j_phi, &self.j_a_dot)),
+                    )
+                    .is_some());
             if !direct {
                 gemm(&mut self.j_full_dot, 1.0, &self.j_phi_dot, &self.j_a, 0.0);
                 gemm(&mut self.j_full_dot, 1.0, &self.j_phi, &self.j_a_dot, 1.0);
@@ -700,8 +703,13 @@ impl ConstraintSpace {
                 gemm(&mut self.j_c, 1.0, &self.j_phi, &self.j_a, 0.0);
             }
         } else {
-            // every coordinate controlled: the rows of J_φ J_a straight into J_ext
-            let direct = self.free.is_empty() && gemm_into_rows(&mut self.j_c, &self.j_phi, &self.j_a, None).is_some();
+            // every coordinate controlled: the rows of J_φ J_a straight into
+            // J_ext, from the leading block when the surface passes
+            // coordinates through
+            debug_assert!(is_block_identity(&self.j_phi, self.lead, true));
+            let direct = self.free.is_empty()
+                && (block_identity_product(&mut self.j_c, self.lead, &self.j_phi, &self.j_a, None).is_some()
+                    || gemm_into_rows(&mut self.j_c, &self.j_phi, &self.j_a, None).is_some());
             if !direct {
                 gemm(&mut self.j_full, 1.0, &self.j_phi, &self.j_a, 0.0);
                 select_rows(&mut self.j_c, &self.j_full, &self.controlled);

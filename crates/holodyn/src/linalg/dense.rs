@@ -548,8 +548,10 @@ pub(crate) fn gemm_into_rows(
 /// Only A₁₁ and Ȧ₁₁ are read. The leading rows are the same nalgebra
 /// column products as [`gemm`]'s over the first b terms, so they equal the
 /// full product's up to the sign of an exact zero (the full one adds the
-/// zero blocks' ±0 terms), and so do the copied rows. Fixed sizes
-/// (d, b) = (6, 3) and (3, 2); `None` for others.
+/// zero blocks' ±0 terms), and so do the copied rows. `out` may have more
+/// rows than d (J_ext of a redundant arm: its first d rows are written, the
+/// others left as they are). Fixed sizes (d, b) = (6, 3) and (3, 2); `None`
+/// for others.
 pub(crate) fn block_identity_product(
     out: &mut DMatrix<f64>,
     b: usize,
@@ -567,12 +569,14 @@ pub(crate) fn block_identity_product(
         let head = |v: &[f64]| nalgebra::SVector::<f64, B>::from_column_slice(&v[..B]);
         let a11 = lead(a);
         let rate = rate.map(|(a_dot, x_dot)| (lead(a_dot), x_dot));
+        let rows = out.nrows();
         for (c, (oc, xc)) in out
             .as_mut_slice()
-            .chunks_exact_mut(D)
+            .chunks_exact_mut(rows)
             .zip(x.as_slice().chunks_exact(D))
             .enumerate()
         {
+            let oc = &mut oc[..D];
             match &rate {
                 None => {
                     oc[..B].copy_from_slice((a11 * head(xc)).as_slice());
@@ -588,7 +592,7 @@ pub(crate) fn block_identity_product(
         }
     }
     let d = a.nrows();
-    assert!(a.ncols() == d && x.nrows() == d && out.nrows() == d && out.ncols() == x.ncols());
+    assert!(a.ncols() == d && x.nrows() == d && out.nrows() >= d && out.ncols() == x.ncols());
     if let Some((a_dot, x_dot)) = rate {
         assert!(a_dot.shape() == a.shape() && x_dot.shape() == x.shape());
     }
