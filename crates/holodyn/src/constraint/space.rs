@@ -689,7 +689,12 @@ impl ConstraintSpace {
     fn controlled_level(&mut self, data: &Data) -> Result<()> {
         task_coordinates_after_fk(self.task, &data.ee, &mut self.p);
         self.surface.eval(&self.p, &mut self.x_surf, &mut self.j_phi)?;
-        let r = if self.square {
+        // over the leading block when every coordinate is controlled in order
+        // (square, or a redundant arm with all d rows): the pairs with a
+        // passed-through row are exactly orthogonal, so the same residual
+        let all_in_order =
+            self.controlled.len() == self.x_surf.len() && self.controlled.iter().enumerate().all(|(i, &r)| i == r);
+        let r = if self.square || all_in_order {
             orthogonality_residual_leading(&self.j_phi, self.m, self.lead)
         } else {
             orthogonality_residual_rows(&self.j_phi, self.m, &self.controlled)
