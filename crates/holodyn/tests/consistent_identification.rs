@@ -16,9 +16,10 @@ use holodyn::identification::{
 use holodyn::physical::{check_parameters, parameters_from_pseudo_inertia, pseudo_inertia};
 use holodyn::prng::SplitMix64;
 use holodyn::regressor::{parameters_with_extras, RegressorOptions};
-use holodyn::urdf::{from_urdf_file, UrdfOptions};
 use holodyn::{Data, Error, Model};
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
+
+mod common;
 
 // ------------------------------------------------------------------ closed forms
 
@@ -164,43 +165,9 @@ fn bad_input_is_named() {
 
 // ------------------------------------------------------------------ robots
 
-/// example-robot-data's robots directory, if installed (env var
-/// `EXAMPLE_ROBOT_DATA_DIR`, else located through Python's pinocchio).
-fn robots_dir() -> Option<std::path::PathBuf> {
-    static DIR: std::sync::OnceLock<Option<std::path::PathBuf>> = std::sync::OnceLock::new();
-    DIR.get_or_init(find_robots_dir).clone()
-}
-
-fn find_robots_dir() -> Option<std::path::PathBuf> {
-    if let Ok(d) = std::env::var("EXAMPLE_ROBOT_DATA_DIR") {
-        return Some(d.into());
-    }
-    let out = std::process::Command::new("python3")
-        .args([
-            "-c",
-            "import pathlib, pinocchio; print(pathlib.Path(pinocchio.__file__).parents[4] / 'share/example-robot-data/robots')",
-        ])
-        .output()
-        .ok()?;
-    let d = std::path::PathBuf::from(String::from_utf8(out.stdout).ok()?.trim());
-    (out.status.success() && d.is_dir()).then_some(d)
-}
-
-fn ur5() -> Option<Model> {
-    let p = robots_dir()?.join("ur_description/urdf/ur5_robot.urdf");
-    if !p.is_file() {
-        return None;
-    }
-    let opts = UrdfOptions {
-        end_effector: Some("tool0".into()),
-        ..Default::default()
-    };
-    Some(from_urdf_file(p.to_str()?, &opts).unwrap())
-}
-
 fn robots() -> Vec<Model> {
     let mut out = vec![holodyn::robots::puma560()];
-    match ur5() {
+    match common::ur5() {
         Some(m) => out.push(m),
         None => eprintln!("note: example-robot-data not found; the UR5 cases are skipped"),
     }

@@ -32,16 +32,6 @@ use nalgebra::{DMatrix, DVector};
 
 const TOL: f64 = 1e-12;
 
-fn ur5() -> Option<Model> {
-    use holodyn::urdf::{from_urdf_file, UrdfOptions};
-    let p = common::robots_dir()?.join("ur_description/urdf/ur5_robot.urdf");
-    let opts = UrdfOptions {
-        end_effector: Some("tool0".into()),
-        ..Default::default()
-    };
-    p.is_file().then(|| from_urdf_file(&p, &opts).unwrap())
-}
-
 /// max |a − b| ≤ TOL · max |b| (b not all zero).
 fn assert_close(what: &str, a: &[f64], b: &[f64]) {
     assert_eq!(a.len(), b.len(), "{what}: lengths");
@@ -416,7 +406,7 @@ fn puma_on_a_sphere_matches_the_explicit_law() {
 
 #[test]
 fn ur5_on_a_sphere_matches_the_explicit_law() {
-    let Some(model) = ur5() else {
+    let Some(model) = common::ur5() else {
         eprintln!("note: example-robot-data not found, UR5 skipped");
         return;
     };

@@ -245,17 +245,6 @@ fn swapped_column_breaks_the_identity() {
     assert!(err > 1e-3, "swapped columns went unnoticed (err {err})");
 }
 
-/// The UR5 of example-robot-data (tool0), if installed.
-fn ur5() -> Option<Model> {
-    use holodyn::urdf::{from_urdf_file, UrdfOptions};
-    let p = common::robots_dir()?.join("ur_description/urdf/ur5_robot.urdf");
-    let opts = UrdfOptions {
-        end_effector: Some("tool0".into()),
-        ..Default::default()
-    };
-    p.is_file().then(|| from_urdf_file(&p, &opts).unwrap())
-}
-
 /// The O(n) Yᵀ u (block i = A_iᵀ U_i, U_i the body velocity of the joint
 /// rates u) equals the explicit regressor's transpose times u, on random
 /// states of a planar arm, the PUMA 560, the UR5, the Panda (n = 7) and a
@@ -264,7 +253,7 @@ fn ur5() -> Option<Model> {
 fn regressor_transpose_mul_equals_explicit_product() {
     let mut rng = SplitMix64::new(16);
     let mut robots = models();
-    for (name, m) in [("UR5", ur5()), ("Panda", common::panda())] {
+    for (name, m) in [("UR5", common::ur5()), ("Panda", common::panda())] {
         match m {
             Some(m) => robots.push(m),
             None => eprintln!("note: example-robot-data not found, {name} skipped"),

@@ -135,6 +135,17 @@ fn find_robots_dir() -> Option<std::path::PathBuf> {
     (out.status.success() && d.is_dir()).then_some(d)
 }
 
+/// example-robot-data's UR5 (end effector `tool0`), if installed.
+pub fn ur5() -> Option<Model> {
+    use holodyn::urdf::{from_urdf_file, UrdfOptions};
+    let path = robots_dir()?.join("ur_description/urdf/ur5_robot.urdf");
+    let opts = UrdfOptions {
+        end_effector: Some("tool0".into()),
+        ..Default::default()
+    };
+    path.is_file().then(|| from_urdf_file(&path, &opts).unwrap())
+}
+
 /// The Franka Panda (fingers locked at 0, end-effector `panda_hand_tcp`), as
 /// `holodyn.robots.panda()`.
 pub fn panda() -> Option<Model> {
