@@ -689,12 +689,11 @@ impl ConstraintSpace {
     fn controlled_level(&mut self, data: &Data) -> Result<()> {
         task_coordinates_after_fk(self.task, &data.ee, &mut self.p);
         self.surface.eval(&self.p, &mut self.x_surf, &mut self.j_phi)?;
-        // over the leading block when every coordinate is controlled in order
-        // (square, or a redundant arm with all d rows): the pairs with a
-        // passed-through row are exactly orthogonal, so the same residual
-        let all_in_order =
-            self.controlled.len() == self.x_surf.len() && self.controlled.iter().enumerate().all(|(i, &r)| i == r);
-        let r = if self.square || all_in_order {
+        // over the leading block when every coordinate is controlled (square,
+        // or a redundant arm with all d rows; the controlled rows are then
+        // 0..d in order): the pairs with a passed-through row are exactly
+        // orthogonal, so the same residual
+        let r = if self.free.is_empty() {
             orthogonality_residual_leading(&self.j_phi, self.m, self.lead)
         } else {
             orthogonality_residual_rows(&self.j_phi, self.m, &self.controlled)
