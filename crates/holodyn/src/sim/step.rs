@@ -370,19 +370,23 @@ impl Simulation {
         let h = self.cfg.dt;
         self.y0.copy_from_slice(&self.y);
         for s in 1..4 {
-            let c = if s < 3 { 0.5 } else { 1.0 };
-            for i in 0..self.y.len() {
-                self.y[i] = self.y0[i] + c * h * self.k[s - 1][i];
+            let ch = (if s < 3 { 0.5 } else { 1.0 }) * h;
+            // zipped slices: no per-entry bounds checks or reloads through `self`
+            for ((y, y0), k) in self.y.iter_mut().zip(&self.y0).zip(&self.k[s - 1]) {
+                *y = y0 + ch * k;
             }
-            if s < 3 {
+            if s == 1 {
+                // the midpoint t_k + h/2, for stages 2 and 3 (the buffer is only read in between)
                 self.des.fill(traj, samples, k, true, h);
-            } else {
+            } else if s == 3 {
                 self.des.fill(traj, samples, k + 1, false, h);
             }
             self.stage(s, false, false)?;
         }
-        for i in 0..self.y.len() {
-            self.y[i] = self.y0[i] + h / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+        let [k0, k1, k2, k3] = &self.k;
+        let h6 = h / 6.0;
+        for ((((y, y0), a), (b, c)), d) in self.y.iter_mut().zip(&self.y0).zip(k0).zip(k1.iter().zip(k2)).zip(k3) {
+            *y = y0 + h6 * (a + 2.0 * b + 2.0 * c + d);
         }
         let (_, _, _, e_F) = self.layout.split_mut(&mut self.y);
         self.ctrl.law().clamp_e_F(e_F);
