@@ -33,7 +33,7 @@ use super::null_space::{NullSpace, NullSpaceOptions, ZFailure};
 use super::selection::{orthogonality_residual_rows, task_for_surface, Selection};
 use super::surface::{check_orthogonality_value, orthogonality_residual_leading, Surface};
 use crate::data::Data;
-use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_after_fk, rnea_after_fk};
+use crate::dynamics::{coriolis_matrix_after_fk, mass_matrix_and_bias_after_fk, rnea_after_fk};
 use crate::error::{check_vector, Error, Result};
 use crate::kinematics::{
     analytic_jacobian_after_jac, analytic_jacobians_after_jac, fill_jacobians_after_fk, fk_unchecked,
@@ -395,8 +395,7 @@ impl ConstraintSpace {
     fn plant_level(&mut self, model: &Model, data: &mut Data, q: &[f64], qd: &[f64], m_c: bool) -> Result<()> {
         self.update_motion(model, data, q, qd)?;
         self.stage = Stage::Empty;
-        mass_matrix_after_fk(model, data, &mut self.m_joint);
-        rnea_after_fk(model, data, qd, &self.zeros, true, &mut self.h_joint);
+        mass_matrix_and_bias_after_fk(model, data, qd, &mut self.m_joint, &mut self.h_joint);
         self.m_chol.copy_from(&self.m_joint);
         let m_pd = cholesky_in_place(&mut self.m_chol).is_ok();
         self.m_chol_ok = m_pd;

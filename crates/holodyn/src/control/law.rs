@@ -15,13 +15,15 @@ use super::config::{Adaptation, ControlLaw, ControllerConfig, Gains, NullSpaceCo
 use super::BaseSelection;
 use crate::constraint::{wrap_angle, ConstraintSpace};
 use crate::data::Data;
-use crate::dynamics::{acceleration_after_fk, mass_matrix_after_fk, mass_times_after_fk, rnea_reference_after_fk};
+use crate::dynamics::{
+    acceleration_after_fk, mass_matrix_after_fk, reference_and_mass_times_after_fk, rnea_reference_after_fk,
+};
 use crate::error::{config_error, Error, Result};
 use crate::kinematics::fk_unchecked;
 use crate::linalg::{mat_t_vec, mat_t_vec_add, mat_vec, solve_small_in_place};
 use crate::model::{Model, PARAMS_PER_BODY};
 use crate::regressor::regressor_transpose_mul_after_motion;
-use crate::spatial::{Inertia, Motion};
+use crate::spatial::{Force, Inertia, Motion};
 
 /// From this many normal coordinates m on, the affine loop's
 /// B_q = −s k_F M̂ (J_c⁻¹)[:, :m] is formed from the CRBA's M̂ instead of m
@@ -119,7 +121,9 @@ pub struct HybridLaw {
     /// J_c⁻¹ as a joint acceleration (the affine loop's B_q and δq̈_r); with
     /// the CRBA (m ≥ [`CRBA_MIN_COLUMNS`]) block 0 holds those of δq̈_r.
     acc_d: Vec<Motion>,
-    /// d_j = column j of J_c⁻¹, or δq̈_r (n).
+    /// The body forces I_i a^{d_j}_i of those columns (m blocks of n, scratch).
+    force_d: Vec<Force>,
+    /// δq̈_r (n).
     col: Vec<f64>,
     loop_mat: DMatrix<f64>,
     loop_rhs: Vec<f64>,
@@ -205,6 +209,7 @@ impl HybridLaw {
             },
             b_q: DMatrix::zeros(n, m),
             acc_d: vec![Motion::ZERO; n * m],
+            force_d: vec![Force::ZERO; n * m],
             col: vec![0.0; n],
             loop_mat: DMatrix::zeros(m, m),
             loop_rhs: vec![0.0; m],
@@ -373,7 +378,28 @@ impl HybridLaw {
         if !(q == cs.q() && cs.fk_current(kin, data)) {
             fk_unchecked(kin, data, q);
         }
-        rnea_reference_after_fk(&self.est, data, qd, &self.qd_r, &self.qdd_r, true, &mut self.tau);
+        // the loop's M̂ d_j (m < CRBA_MIN_COLUMNS) ride along with the
+        // reference pass, into B_q's columns (scaled below)
+        let per_column = affine.is_some() && m < CRBA_MIN_COLUMNS;
+        if per_column {
+            let jci = cs.j_c_inv();
+            debug_assert_eq!(jci.nrows(), n);
+            reference_and_mass_times_after_fk(
+                &self.est,
+                data,
+                qd,
+                &self.qd_r,
+                &self.qdd_r,
+                true,
+                &jci.as_slice()[..n * m],
+                &mut self.acc_d,
+                &mut self.force_d,
+                &mut self.tau,
+                self.b_q.as_mut_slice(),
+            );
+        } else {
+            rnea_reference_after_fk(&self.est, data, qd, &self.qd_r, &self.qdd_r, true, &mut self.tau);
+        }
         for i in 0..n {
             self.force_c[i] = -self.K[i] * self.x_s[i];
         }
@@ -384,20 +410,13 @@ impl HybridLaw {
         if let Some((a, b)) = affine {
             // F is affine in f through Ẍ_r's force rows: T = T₀ + B_q f with
             // B_q = J_cᵀ M̂_c Ē_f (−s k_F) = −s k_F M̂ (J_c⁻¹)[:, :m]; column j
-            // is M̂ d_j with d_j = (J_c⁻¹)[:, j], whose body accelerations are
-            // kept for the reference at the solved force
+            // is M̂ d_j with d_j = (J_c⁻¹)[:, j] (formed above, with its body
+            // accelerations kept for the reference at the solved force)
             let jci = cs.j_c_inv();
             let scale = -self.sign * self.kF;
-            if m < CRBA_MIN_COLUMNS {
-                for j in 0..m {
-                    for i in 0..n {
-                        self.col[i] = jci[(i, j)];
-                    }
-                    let acc = &mut self.acc_d[j * n..(j + 1) * n];
-                    mass_times_after_fk(&self.est, data, &self.col, acc, &mut self.tmp);
-                    for i in 0..n {
-                        self.b_q[(i, j)] = scale * self.tmp[i];
-                    }
+            if per_column {
+                for x in self.b_q.iter_mut() {
+                    *x *= scale;
                 }
             } else {
                 mass_matrix_after_fk(&self.est, data, &mut self.m_hat);
