@@ -577,8 +577,7 @@ impl HybridLaw {
             self.sigma = 0.0;
             return;
         }
-        let norm = theta_hat.iter().map(|x| x * x).sum::<f64>().sqrt();
-        self.sigma = if norm <= self.theta_bound { 0.0 } else { self.sigma0 };
+        self.sigma = self.sigma_modification(theta_hat);
         mat_vec(cs.j_c_inv(), &self.x_s, &mut self.tmp);
         let sigma = self.sigma;
         match &self.base {
@@ -619,6 +618,30 @@ impl HybridLaw {
                     }
                 }
             }
+        }
+    }
+
+    /// σ of (34): 0 when ‖Θ̂‖ ≤ Θ₀, else σ₀. ‖Θ̂‖ is a serial chain of 10n
+    /// additions, so it is skipped where it cannot change σ (the usual
+    /// gains): σ₀ = +0 gives σ = 0 either way, and with Θ₀ = ∞ the test
+    /// fails only for a NaN norm, i.e. a NaN in Θ̂ (the squares are ≥ 0, so
+    /// their sum is never ∞ − ∞). The same σ bit for bit as the plain test.
+    fn sigma_modification(&self, theta_hat: &[f64]) -> f64 {
+        if self.sigma0.to_bits() == 0.0f64.to_bits() {
+            return 0.0;
+        }
+        if self.theta_bound == f64::INFINITY {
+            return if theta_hat.iter().any(|x| x.is_nan()) {
+                self.sigma0
+            } else {
+                0.0
+            };
+        }
+        let norm = theta_hat.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm <= self.theta_bound {
+            0.0
+        } else {
+            self.sigma0
         }
     }
 
@@ -968,5 +991,48 @@ impl HybridLaw {
     /// The estimate model with the Θ̂ of the last evaluation.
     pub fn estimate_model(&self) -> &Model {
         &self.est
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shortcuts of [`HybridLaw::sigma_modification`] against the plain
+    /// test σ = (‖Θ̂‖ ≤ Θ₀ ? 0 : σ₀), bit for bit.
+    #[test]
+    fn sigma_shortcuts_are_the_plain_test() {
+        let model = crate::robots::puma560();
+        let p = PARAMS_PER_BODY * model.n();
+        let thetas = [
+            vec![0.5; p],
+            (0..p).map(|i| (i as f64 - 20.0) * 0.3).collect(),
+            vec![0.0; p],
+            vec![f64::INFINITY; p],
+            (0..p).map(|i| if i == 7 { f64::NAN } else { 1.0 }).collect::<Vec<_>>(),
+            (0..p)
+                .map(|i| if i == 3 { f64::NEG_INFINITY } else { 1e-3 })
+                .collect::<Vec<_>>(),
+        ];
+        for sigma0 in [0.0, -0.0, 0.3] {
+            for theta_bound in [1e-6, 3.0, 1e3, f64::INFINITY] {
+                let gains = Gains {
+                    sigma0,
+                    theta_bound,
+                    ..Gains::default()
+                };
+                let law = HybridLaw::new(&model, 1, &gains, &ControllerConfig::default()).unwrap();
+                for theta in &thetas {
+                    let norm = theta.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let plain = if norm <= theta_bound { 0.0 } else { sigma0 };
+                    let got = law.sigma_modification(theta);
+                    assert_eq!(
+                        got.to_bits(),
+                        plain.to_bits(),
+                        "σ₀ = {sigma0}, Θ₀ = {theta_bound}, ‖Θ̂‖ = {norm}"
+                    );
+                }
+            }
+        }
     }
 }
