@@ -229,7 +229,7 @@ pub(crate) fn reference_and_mass_times_after_fk(
     out: &mut [f64],
 ) {
     let n = model.n();
-    let m = if n == 0 { 0 } else { out.len() / n };
+    let m = out.len().checked_div(n).unwrap_or(0);
     let args = (qd, qd_r, qdd_r, with_gravity);
     match m {
         1 => reference_and_columns::<1, 2>(model, data, args, d, acc, fd, tau, out),
