@@ -15,13 +15,15 @@ use super::config::{Adaptation, ControlLaw, ControllerConfig, Gains, NullSpaceCo
 use super::BaseSelection;
 use crate::constraint::{wrap_angle, ConstraintSpace};
 use crate::data::Data;
-use crate::dynamics::{acceleration_after_fk, mass_matrix_after_fk, mass_times_after_fk, rnea_reference_after_fk};
+use crate::dynamics::{
+    acceleration_after_fk, mass_matrix_after_fk, reference_and_mass_times_after_fk, rnea_reference_after_fk,
+};
 use crate::error::{config_error, Error, Result};
 use crate::kinematics::fk_unchecked;
 use crate::linalg::{mat_t_vec, mat_t_vec_add, mat_vec, solve_small_in_place};
 use crate::model::{Model, PARAMS_PER_BODY};
 use crate::regressor::regressor_transpose_mul_after_motion;
-use crate::spatial::{Inertia, Motion};
+use crate::spatial::{Force, Inertia, Motion};
 
 /// From this many normal coordinates m on, the affine loop's
 /// B_q = −s k_F M̂ (J_c⁻¹)[:, :m] is formed from the CRBA's M̂ instead of m
@@ -119,7 +121,9 @@ pub struct HybridLaw {
     /// J_c⁻¹ as a joint acceleration (the affine loop's B_q and δq̈_r); with
     /// the CRBA (m ≥ [`CRBA_MIN_COLUMNS`]) block 0 holds those of δq̈_r.
     acc_d: Vec<Motion>,
-    /// d_j = column j of J_c⁻¹, or δq̈_r (n).
+    /// The body forces I_i a^{d_j}_i of those columns (m blocks of n, scratch).
+    force_d: Vec<Force>,
+    /// δq̈_r (n).
     col: Vec<f64>,
     loop_mat: DMatrix<f64>,
     loop_rhs: Vec<f64>,
@@ -205,6 +209,7 @@ impl HybridLaw {
             },
             b_q: DMatrix::zeros(n, m),
             acc_d: vec![Motion::ZERO; n * m],
+            force_d: vec![Force::ZERO; n * m],
             col: vec![0.0; n],
             loop_mat: DMatrix::zeros(m, m),
             loop_rhs: vec![0.0; m],
@@ -373,7 +378,28 @@ impl HybridLaw {
         if !(q == cs.q() && cs.fk_current(kin, data)) {
             fk_unchecked(kin, data, q);
         }
-        rnea_reference_after_fk(&self.est, data, qd, &self.qd_r, &self.qdd_r, true, &mut self.tau);
+        // the loop's M̂ d_j (m < CRBA_MIN_COLUMNS) ride along with the
+        // reference pass, into B_q's columns (scaled below)
+        let per_column = affine.is_some() && m < CRBA_MIN_COLUMNS;
+        if per_column {
+            let jci = cs.j_c_inv();
+            debug_assert_eq!(jci.nrows(), n);
+            reference_and_mass_times_after_fk(
+                &self.est,
+                data,
+                qd,
+                &self.qd_r,
+                &self.qdd_r,
+                true,
+                &jci.as_slice()[..n * m],
+                &mut self.acc_d,
+                &mut self.force_d,
+                &mut self.tau,
+                self.b_q.as_mut_slice(),
+            );
+        } else {
+            rnea_reference_after_fk(&self.est, data, qd, &self.qd_r, &self.qdd_r, true, &mut self.tau);
+        }
         for i in 0..n {
             self.force_c[i] = -self.K[i] * self.x_s[i];
         }
@@ -384,20 +410,13 @@ impl HybridLaw {
         if let Some((a, b)) = affine {
             // F is affine in f through Ẍ_r's force rows: T = T₀ + B_q f with
             // B_q = J_cᵀ M̂_c Ē_f (−s k_F) = −s k_F M̂ (J_c⁻¹)[:, :m]; column j
-            // is M̂ d_j with d_j = (J_c⁻¹)[:, j], whose body accelerations are
-            // kept for the reference at the solved force
+            // is M̂ d_j with d_j = (J_c⁻¹)[:, j] (formed above, with its body
+            // accelerations kept for the reference at the solved force)
             let jci = cs.j_c_inv();
             let scale = -self.sign * self.kF;
-            if m < CRBA_MIN_COLUMNS {
-                for j in 0..m {
-                    for i in 0..n {
-                        self.col[i] = jci[(i, j)];
-                    }
-                    let acc = &mut self.acc_d[j * n..(j + 1) * n];
-                    mass_times_after_fk(&self.est, data, &self.col, acc, &mut self.tmp);
-                    for i in 0..n {
-                        self.b_q[(i, j)] = scale * self.tmp[i];
-                    }
+            if per_column {
+                for x in self.b_q.iter_mut() {
+                    *x *= scale;
                 }
             } else {
                 mass_matrix_after_fk(&self.est, data, &mut self.m_hat);
@@ -558,8 +577,7 @@ impl HybridLaw {
             self.sigma = 0.0;
             return;
         }
-        let norm = theta_hat.iter().map(|x| x * x).sum::<f64>().sqrt();
-        self.sigma = if norm <= self.theta_bound { 0.0 } else { self.sigma0 };
+        self.sigma = self.sigma_modification(theta_hat);
         mat_vec(cs.j_c_inv(), &self.x_s, &mut self.tmp);
         let sigma = self.sigma;
         match &self.base {
@@ -600,6 +618,30 @@ impl HybridLaw {
                     }
                 }
             }
+        }
+    }
+
+    /// σ of (34): 0 when ‖Θ̂‖ ≤ Θ₀, else σ₀. ‖Θ̂‖ is a serial chain of 10n
+    /// additions, so it is skipped where it cannot change σ (the usual
+    /// gains): σ₀ = +0 gives σ = 0 either way, and with Θ₀ = ∞ the test
+    /// fails only for a NaN norm, i.e. a NaN in Θ̂ (the squares are ≥ 0, so
+    /// their sum is never ∞ − ∞). The same σ bit for bit as the plain test.
+    fn sigma_modification(&self, theta_hat: &[f64]) -> f64 {
+        if self.sigma0.to_bits() == 0.0f64.to_bits() {
+            return 0.0;
+        }
+        if self.theta_bound == f64::INFINITY {
+            return if theta_hat.iter().any(|x| x.is_nan()) {
+                self.sigma0
+            } else {
+                0.0
+            };
+        }
+        let norm = theta_hat.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm <= self.theta_bound {
+            0.0
+        } else {
+            self.sigma0
         }
     }
 
@@ -949,5 +991,48 @@ impl HybridLaw {
     /// The estimate model with the Θ̂ of the last evaluation.
     pub fn estimate_model(&self) -> &Model {
         &self.est
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shortcuts of [`HybridLaw::sigma_modification`] against the plain
+    /// test σ = (‖Θ̂‖ ≤ Θ₀ ? 0 : σ₀), bit for bit.
+    #[test]
+    fn sigma_shortcuts_are_the_plain_test() {
+        let model = crate::robots::puma560();
+        let p = PARAMS_PER_BODY * model.n();
+        let thetas = [
+            vec![0.5; p],
+            (0..p).map(|i| (i as f64 - 20.0) * 0.3).collect(),
+            vec![0.0; p],
+            vec![f64::INFINITY; p],
+            (0..p).map(|i| if i == 7 { f64::NAN } else { 1.0 }).collect::<Vec<_>>(),
+            (0..p)
+                .map(|i| if i == 3 { f64::NEG_INFINITY } else { 1e-3 })
+                .collect::<Vec<_>>(),
+        ];
+        for sigma0 in [0.0, -0.0, 0.3] {
+            for theta_bound in [1e-6, 3.0, 1e3, f64::INFINITY] {
+                let gains = Gains {
+                    sigma0,
+                    theta_bound,
+                    ..Gains::default()
+                };
+                let law = HybridLaw::new(&model, 1, &gains, &ControllerConfig::default()).unwrap();
+                for theta in &thetas {
+                    let norm = theta.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let plain = if norm <= theta_bound { 0.0 } else { sigma0 };
+                    let got = law.sigma_modification(theta);
+                    assert_eq!(
+                        got.to_bits(),
+                        plain.to_bits(),
+                        "σ₀ = {sigma0}, Θ₀ = {theta_bound}, ‖Θ̂‖ = {norm}"
+                    );
+                }
+            }
+        }
     }
 }
