@@ -300,6 +300,60 @@ mod tests {
         }
     }
 
+    /// The factor and the solve (reciprocal diagonals, multiplications on
+    /// the chains) agree with nalgebra's Cholesky to a few ε, relative.
+    #[test]
+    fn cholesky_matches_nalgebra() {
+        let mut rng = crate::prng::SplitMix64::new(5);
+        let mut rnd = || rng.uniform(-0.5, 0.5);
+        for n in 1..=9 {
+            for _ in 0..10 {
+                let b = DMatrix::from_fn(n, n, |_, _| rnd());
+                let a = &b * b.transpose() + DMatrix::identity(n, n) * 0.5;
+                let want = nalgebra::Cholesky::new(a.clone()).unwrap();
+                let mut l = a.clone();
+                cholesky_in_place(&mut l).unwrap();
+                let lw = want.l();
+                for j in 0..n {
+                    for i in j..n {
+                        assert!(
+                            (l[(i, j)] - lw[(i, j)]).abs() <= 8.0 * f64::EPSILON * lw.amax(),
+                            "n = {n}"
+                        );
+                    }
+                }
+                let rhs = nalgebra::DVector::from_fn(n, |_, _| rnd());
+                let xw = want.solve(&rhs);
+                let mut x = rhs.as_slice().to_vec();
+                cholesky_solve_in_place(&l, &mut x);
+                for i in 0..n {
+                    assert!((x[i] - xw[i]).abs() <= 64.0 * f64::EPSILON * xw.amax(), "n = {n}");
+                }
+            }
+        }
+    }
+
+    /// A matrix that is not positive definite is refused at its first
+    /// non-positive pivot with that pivot's value, for every size: with
+    /// A = L₀L₀ᵀ − 2 e_j e_jᵀ (L₀ unit lower, ones below the diagonal, all
+    /// exact) the factor is exact up to column j, whose pivot is exactly −1.
+    #[test]
+    fn cholesky_refuses_at_the_first_bad_pivot() {
+        for n in 1..=9 {
+            let l0 = DMatrix::from_fn(n, n, |i, j| if i >= j { 1.0 } else { 0.0 });
+            for j in 0..n {
+                let mut a = &l0 * l0.transpose();
+                a[(j, j)] -= 2.0;
+                let (mut x, mut y) = (a.clone(), a.clone());
+                assert_eq!(cholesky_in_place(&mut x), Err((j, -1.0)), "n = {n}, j = {j}");
+                assert_eq!(cholesky_dyn(&mut y), Err((j, -1.0)), "n = {n}, j = {j}");
+                let mut z = a.clone();
+                z[(j, j)] = f64::NAN;
+                assert!(matches!(cholesky_in_place(&mut z), Err((jj, d)) if jj == j && d.is_nan()));
+            }
+        }
+    }
+
     #[test]
     fn fixed_size_determinant_is_the_general_one_bitwise() {
         let mut rng = crate::prng::SplitMix64::new(3);
@@ -375,7 +429,10 @@ pub fn householder_step(a: &mut DMatrix<f64>, k: usize, from: usize) {
 
 /// In-place Cholesky factorisation A = L Lᵀ of a symmetric positive-definite
 /// matrix: the lower triangle holds L on return (the upper one is not read).
-/// `Err((j, d))`: pivot j is d, not positive and finite.
+/// `Err((j, d))`: pivot j is d, not positive and finite. Column j below the
+/// diagonal is scaled by one reciprocal 1/L_jj, not divided entry by entry:
+/// n − 1 − j independent multiplications instead of as many divisions queued
+/// on the divider (which also serves the square roots of the chain).
 pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> Result<(), (usize, f64)> {
     let n = a.nrows();
     match n {
@@ -403,12 +460,13 @@ fn cholesky_dyn(a: &mut DMatrix<f64>) -> Result<(), (usize, f64)> {
         }
         let d = d.sqrt();
         a[(j, j)] = d;
+        let r = 1.0 / d;
         for i in (j + 1)..n {
             let mut s = a[(i, j)];
             for k in 0..j {
                 s -= a[(i, k)] * a[(j, k)];
             }
-            a[(i, j)] = s / d;
+            a[(i, j)] = s * r;
         }
     }
     Ok(())
@@ -436,12 +494,13 @@ fn cholesky_fixed<const N: usize>(a: &mut DMatrix<f64>) -> Result<(), (usize, f6
         }
         let d = d.sqrt();
         m[j][j] = d;
+        let r = 1.0 / d;
         for i in (j + 1)..N {
             let mut s = m[j][i];
             for k in 0..j {
                 s -= m[k][i] * m[k][j];
             }
-            m[j][i] = s / d;
+            m[j][i] = s * r;
         }
     }
     for (dst, col) in a.as_mut_slice().chunks_exact_mut(N).zip(m.iter()) {
@@ -470,28 +529,37 @@ pub fn cholesky_solve_in_place(l: &DMatrix<f64>, x: &mut [f64]) {
 /// the same order as [`cholesky_solve_dyn`] (so the same bits), with indexing
 /// the compiler resolves. The plant solves with the n × n factor of M and the
 /// m × m one of the contact Schur complement (m = 1 for a surface) at every
-/// RK4 stage.
+/// RK4 stage. The N reciprocals 1/L_ii do not depend on x: they are formed
+/// first, side by side, and each substitution step on the serial chain
+/// multiplies by one instead of dividing (a division's latency is several
+/// multiplications').
 #[inline]
 fn cholesky_solve_fixed<const N: usize>(l: &DMatrix<f64>, x: &mut [f64]) {
     let (l, x) = (&l.as_slice()[..N * N], &mut x[..N]);
     // l[(i, k)] is l[k * N + i] (column-major)
+    let mut r = [0.0f64; N];
+    for (i, ri) in r.iter_mut().enumerate() {
+        *ri = 1.0 / l[i * N + i];
+    }
     for i in 0..N {
         let mut s = x[i];
         for k in 0..i {
             s -= l[k * N + i] * x[k];
         }
-        x[i] = s / l[i * N + i];
+        x[i] = s * r[i];
     }
     for i in (0..N).rev() {
         let mut s = x[i];
         for k in (i + 1)..N {
             s -= l[i * N + k] * x[k];
         }
-        x[i] = s / l[i * N + i];
+        x[i] = s * r[i];
     }
 }
 
-/// [`cholesky_solve_in_place`] for any size.
+/// [`cholesky_solve_in_place`] for any size: x_i = (b_i − Σ_k L_ik x_k) · (1/L_ii),
+/// forward then backward; the reciprocal, independent of x, comes off the
+/// serial chain (the fixed sizes form all N of them first, with the same bits).
 fn cholesky_solve_dyn(l: &DMatrix<f64>, x: &mut [f64]) {
     let n = l.nrows();
     for i in 0..n {
@@ -499,13 +567,13 @@ fn cholesky_solve_dyn(l: &DMatrix<f64>, x: &mut [f64]) {
         for k in 0..i {
             s -= l[(i, k)] * x[k];
         }
-        x[i] = s / l[(i, i)];
+        x[i] = s * (1.0 / l[(i, i)]);
     }
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in (i + 1)..n {
             s -= l[(k, i)] * x[k];
         }
-        x[i] = s / l[(i, i)];
+        x[i] = s * (1.0 / l[(i, i)]);
     }
 }
