@@ -168,7 +168,6 @@ pub struct Plant {
     /// f = A T + b.
     a: DMatrix<f64>,
     b: Vec<f64>,
-    tmp_n: Vec<f64>,
     tmp_m: Vec<f64>,
 }
 
@@ -187,7 +186,6 @@ impl Plant {
             s: DMatrix::zeros(m, m),
             a: DMatrix::zeros(m, n),
             b: vec![0.0; m],
-            tmp_n: vec![0.0; n],
             tmp_m: vec![0.0; m],
         })
     }
@@ -220,6 +218,31 @@ impl Plant {
     /// (zero map when the contact is open). For the soft model this also
     /// decides `in_contact` (x_f > 0). Allocation-free.
     pub fn update(&mut self, cs: &ConstraintSpace, qd: &[f64]) -> Result<()> {
+        self.schur_complement(cs)?;
+        let x_f = &cs.x_c()[..self.m];
+        let xd_f = &cs.x_c_dot()[..self.m];
+        match self.contact {
+            ContactModel::Rigid { alpha, beta, .. } => self.rigid_map(cs, qd, alpha, beta, self.m == 1)?,
+            ContactModel::Soft { stiffness, damping } => {
+                self.a.fill(0.0);
+                let mut any = false;
+                for j in 0..self.m {
+                    self.b[j] = if x_f[j] > 0.0 {
+                        any = true;
+                        (stiffness * x_f[j] + damping * xd_f[j]).max(0.0)
+                    } else {
+                        0.0
+                    };
+                }
+                self.in_contact = any;
+            }
+        }
+        Ok(())
+    }
+
+    /// The factor of M, h, W = M⁻¹ J_Ωᵀ and S = J_Ω W (needed for rigid
+    /// contact and for impacts) at the state of `cs`.
+    fn schur_complement(&mut self, cs: &ConstraintSpace) -> Result<()> {
         let (n, m) = (self.n, self.m);
         // the constraint space factorised M for M_c already (the same
         // factorisation, so the same factor); otherwise factorise it here
@@ -232,15 +255,12 @@ impl Plant {
         }
         self.h.copy_from_slice(cs.joint_bias());
         let jc = cs.j_c();
-        // W = M⁻¹ J_Ωᵀ, S = J_Ω W (needed for rigid contact and for impacts)
-        for j in 0..m {
-            for i in 0..n {
-                self.tmp_n[i] = jc[(j, i)];
+        // column j of W (contiguous, column-major) is solved in place
+        for (j, col) in self.w.as_mut_slice().chunks_exact_mut(n).enumerate() {
+            for (i, c) in col.iter_mut().enumerate() {
+                *c = jc[(j, i)];
             }
-            cholesky_solve_in_place(&self.chol, &mut self.tmp_n);
-            for i in 0..n {
-                self.w[(i, j)] = self.tmp_n[i];
-            }
+            cholesky_solve_in_place(&self.chol, col);
         }
         for r in 0..m {
             for c in 0..m {
@@ -251,53 +271,65 @@ impl Plant {
                 self.s[(r, c)] = s;
             }
         }
+        Ok(())
+    }
+
+    /// The rigid contact's map: S's Cholesky factor, then A = S⁻¹ Wᵀ and
+    /// b = S⁻¹(−Wᵀ h + J̇_Ω q̇ + 2α ẋ_f + β² x_f). `scalar` (m = 1, one
+    /// normal direction): S = [s] with factor [√s], and each S⁻¹ solve
+    /// through [`cholesky_solve_in_place`] is x·(1/√s)·(1/√s); here that
+    /// reciprocal is formed once for all n + 1 solves, with the same bits as
+    /// the general loop (`scalar = false`), which dispatches every one.
+    fn rigid_map(&mut self, cs: &ConstraintSpace, qd: &[f64], alpha: f64, beta: f64, scalar: bool) -> Result<()> {
+        let (n, m) = (self.n, self.m);
+        let singular = || Error::Singular {
+            what: "contact Schur complement J_Ω M⁻¹ J_Ωᵀ".into(),
+            detail: "not positive definite (J_Ω rank deficient)".into(),
+        };
+        let recip = if scalar {
+            // cholesky_in_place's test and root for a 1×1 matrix
+            let d = self.s[(0, 0)];
+            if !(d > 0.0) || !d.is_finite() {
+                return Err(singular());
+            }
+            self.s[(0, 0)] = d.sqrt();
+            1.0 / self.s[(0, 0)]
+        } else {
+            cholesky_in_place(&mut self.s).map_err(|_| singular())?;
+            0.0
+        };
+        if !self.in_contact {
+            self.a.fill(0.0);
+            self.b.fill(0.0);
+            return Ok(());
+        }
+        // A[:, i] = S⁻¹ W[i, :]ᵀ: column i of A (contiguous) solved in place
+        if scalar {
+            for (a, w) in self.a.as_mut_slice().iter_mut().zip(self.w.as_slice()) {
+                *a = w * recip * recip;
+            }
+        } else {
+            for (i, col) in self.a.as_mut_slice().chunks_exact_mut(m).enumerate() {
+                for (j, c) in col.iter_mut().enumerate() {
+                    *c = self.w[(i, j)];
+                }
+                cholesky_solve_in_place(&self.s, col);
+            }
+        }
         let x_f = &cs.x_c()[..m];
         let xd_f = &cs.x_c_dot()[..m];
-        match self.contact {
-            ContactModel::Rigid { alpha, beta, .. } => {
-                cholesky_in_place(&mut self.s).map_err(|_| Error::Singular {
-                    what: "contact Schur complement J_Ω M⁻¹ J_Ωᵀ".into(),
-                    detail: "not positive definite (J_Ω rank deficient)".into(),
-                })?;
-                if !self.in_contact {
-                    self.a.fill(0.0);
-                    self.b.fill(0.0);
-                    return Ok(());
-                }
-                // A = S⁻¹ Wᵀ, column by column of Aᵀ... row-wise: A[:, i] = S⁻¹ W[i, :]ᵀ
-                for i in 0..n {
-                    for j in 0..m {
-                        self.tmp_m[j] = self.w[(i, j)];
-                    }
-                    cholesky_solve_in_place(&self.s, &mut self.tmp_m);
-                    for j in 0..m {
-                        self.a[(j, i)] = self.tmp_m[j];
-                    }
-                }
-                // b = S⁻¹(−Wᵀ h + J̇_Ω q̇ + 2α ẋ_f + β² x_f)
-                let jcd = cs.j_c_dot();
-                for j in 0..m {
-                    let mut s = 2.0 * alpha * xd_f[j] + beta * beta * x_f[j];
-                    for k in 0..n {
-                        s += jcd[(j, k)] * qd[k] - self.w[(k, j)] * self.h[k];
-                    }
-                    self.b[j] = s;
-                }
-                cholesky_solve_in_place(&self.s, &mut self.b);
+        let jcd = cs.j_c_dot();
+        for j in 0..m {
+            let mut s = 2.0 * alpha * xd_f[j] + beta * beta * x_f[j];
+            for k in 0..n {
+                s += jcd[(j, k)] * qd[k] - self.w[(k, j)] * self.h[k];
             }
-            ContactModel::Soft { stiffness, damping } => {
-                self.a.fill(0.0);
-                let mut any = false;
-                for j in 0..m {
-                    self.b[j] = if x_f[j] > 0.0 {
-                        any = true;
-                        (stiffness * x_f[j] + damping * xd_f[j]).max(0.0)
-                    } else {
-                        0.0
-                    };
-                }
-                self.in_contact = any;
-            }
+            self.b[j] = s;
+        }
+        if scalar {
+            self.b[0] = self.b[0] * recip * recip;
+        } else {
+            cholesky_solve_in_place(&self.s, &mut self.b);
         }
         Ok(())
     }
@@ -364,5 +396,101 @@ impl Plant {
             qd[i] -= s;
         }
         self.tmp_m.iter().map(|x| x * x).sum::<f64>().sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::constraint::{Sphere, Surface};
+    use crate::data::Data;
+    use crate::kinematics::forward_kinematics;
+    use crate::robots::puma560;
+
+    /// The PUMA at q, pressed on a sphere through its end effector, moving
+    /// with qd (so J̇_Ω q̇ and ẋ_f are not zero).
+    fn puma_on_sphere(q: &[f64], qd: &[f64]) -> ConstraintSpace {
+        let model = puma560();
+        let mut data = Data::new(&model);
+        forward_kinematics(&model, &mut data, q).unwrap();
+        let e = data.ee.pos;
+        let sphere: Arc<dyn Surface> =
+            Arc::new(Sphere::new([e.x + 0.2, e.y - 0.1, e.z + 0.05], 0.15f64.hypot(0.2)).unwrap());
+        let mut cs = ConstraintSpace::new(&model, sphere).unwrap();
+        cs.update_plant(&model, &mut data, q, qd).unwrap();
+        cs
+    }
+
+    /// One normal direction (m = 1): the scalar path (one reciprocal 1/√s
+    /// for all n + 1 solves) is the general one (a 1×1 Cholesky factor and
+    /// n + 1 dispatched solves) bit for bit, and both are the closed form
+    /// A = Wᵀ/s, b = (−Wᵀh + J̇_Ω q̇ + 2α ẋ_f + β² x_f)/s to a few ε.
+    #[test]
+    fn scalar_schur_map_is_the_general_one_bitwise() {
+        let cfg = PlantConfig {
+            baumgarte: [7.0, 9.0],
+            ..PlantConfig::default()
+        };
+        let (alpha, beta) = (7.0, 9.0);
+        for (q, qd) in [
+            ([0.3, -0.6, 0.4, 0.5, 0.8, -0.3], [0.1, -0.2, 0.3, 0.05, -0.4, 0.2]),
+            ([-0.2, 0.4, -0.9, 1.1, -0.5, 0.7], [0.5, 0.3, -0.1, 0.2, 0.1, -0.6]),
+        ] {
+            let cs = puma_on_sphere(&q, &qd);
+            assert_eq!(cs.j_c().nrows(), 6);
+            let mut fast = Plant::new(6, 1, &cfg).unwrap();
+            fast.update(&cs, &qd).unwrap();
+            let mut general = Plant::new(6, 1, &cfg).unwrap();
+            general.schur_complement(&cs).unwrap();
+            general.rigid_map(&cs, &qd, alpha, beta, false).unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(fast.a.as_slice()), bits(general.a.as_slice()));
+            assert_eq!(bits(&fast.b), bits(&general.b));
+            assert_eq!(bits(fast.s.as_slice()), bits(general.s.as_slice()));
+
+            // the closed form on the plant's own W (the m = 1 arithmetic only:
+            // W = M⁻¹J_Ωᵀ itself is the unchanged n × n solve)
+            let (jc, jcd, w) = (cs.j_c(), cs.j_c_dot(), &fast.w);
+            let s: f64 = (0..6).map(|k| jc[(0, k)] * w[(k, 0)]).sum();
+            let eps = f64::EPSILON;
+            for i in 0..6 {
+                let want = w[(i, 0)] / s;
+                assert!((fast.a[(0, i)] - want).abs() <= 4.0 * eps * want.abs(), "A[{i}]");
+            }
+            let terms = [2.0 * alpha * cs.x_c_dot()[0], beta * beta * cs.x_c()[0]]
+                .into_iter()
+                .chain((0..6).map(|k| jcd[(0, k)] * qd[k]))
+                .chain((0..6).map(|k| -w[(k, 0)] * fast.h[k]));
+            let (sum, abs) = terms.fold((0.0, 0.0), |(s, a), t| (s + t, a + t.abs()));
+            assert!(
+                (fast.b[0] - sum / s).abs() <= 32.0 * eps * abs / s,
+                "b = {}, want {}",
+                fast.b[0],
+                sum / s
+            );
+        }
+    }
+
+    /// A rank-deficient J_Ω (zero normal row) is refused by the scalar path
+    /// with the general path's error.
+    #[test]
+    fn scalar_schur_map_refuses_a_zero_schur_complement() {
+        let cfg = PlantConfig::default();
+        let cs = puma_on_sphere(&[0.3, -0.6, 0.4, 0.5, 0.8, -0.3], &[0.0; 6]);
+        let mut errs = vec![];
+        for scalar in [true, false] {
+            let mut p = Plant::new(6, 1, &cfg).unwrap();
+            p.schur_complement(&cs).unwrap();
+            p.s[(0, 0)] = 0.0;
+            errs.push(p.rigid_map(&cs, &[0.0; 6], 10.0, 10.0, scalar).unwrap_err().to_string());
+            let mut p = Plant::new(6, 1, &cfg).unwrap();
+            p.schur_complement(&cs).unwrap();
+            p.s[(0, 0)] = f64::NAN;
+            errs.push(p.rigid_map(&cs, &[0.0; 6], 10.0, 10.0, scalar).unwrap_err().to_string());
+        }
+        assert!(errs[0].contains("contact Schur complement"), "{}", errs[0]);
+        assert_eq!(errs[0..2], errs[2..4]);
     }
 }
