@@ -246,27 +246,32 @@ impl Plant {
         let (n, m) = (self.n, self.m);
         // the constraint space factorised M for M_c already (the same
         // factorisation, so the same factor); otherwise factorise it here
+        // (n × n both: plain slice copies, one memcpy each)
         match cs.joint_mass_cholesky() {
-            Some(l) => self.chol.copy_from(l),
+            Some(l) => self.chol.as_mut_slice().copy_from_slice(l.as_slice()),
             None => {
-                self.chol.copy_from(cs.joint_mass_matrix());
+                self.chol
+                    .as_mut_slice()
+                    .copy_from_slice(cs.joint_mass_matrix().as_slice());
                 factor_mass_matrix(&mut self.chol)?;
             }
         }
         self.h.copy_from_slice(cs.joint_bias());
         let jc = cs.j_c();
-        // column j of W (contiguous, column-major) is solved in place
+        // J_Ω[j, k] = jc[k * rows + j] (column-major); column j of W
+        // (contiguous) is solved in place
+        let (rows, jc) = (jc.nrows(), jc.as_slice());
         for (j, col) in self.w.as_mut_slice().chunks_exact_mut(n).enumerate() {
-            for (i, c) in col.iter_mut().enumerate() {
-                *c = jc[(j, i)];
+            for (c, jck) in col.iter_mut().zip(jc[j..].iter().step_by(rows)) {
+                *c = *jck;
             }
             cholesky_solve_in_place(&self.chol, col);
         }
-        for r in 0..m {
-            for c in 0..m {
+        for (c, wc) in self.w.as_slice().chunks_exact(n).enumerate() {
+            for r in 0..m {
                 let mut s = 0.0;
-                for k in 0..n {
-                    s += jc[(r, k)] * self.w[(k, c)];
+                for (jrk, wkc) in jc[r..].iter().step_by(rows).zip(wc) {
+                    s += jrk * wkc;
                 }
                 self.s[(r, c)] = s;
             }
@@ -319,10 +324,11 @@ impl Plant {
         let x_f = &cs.x_c()[..m];
         let xd_f = &cs.x_c_dot()[..m];
         let jcd = cs.j_c_dot();
-        for j in 0..m {
+        let (rows, jcd) = (jcd.nrows(), jcd.as_slice());
+        for (j, wj) in self.w.as_slice().chunks_exact(n).enumerate() {
             let mut s = 2.0 * alpha * xd_f[j] + beta * beta * x_f[j];
-            for k in 0..n {
-                s += jcd[(j, k)] * qd[k] - self.w[(k, j)] * self.h[k];
+            for ((jdk, qk), (wk, hk)) in jcd[j..].iter().step_by(rows).zip(qd).zip(wj.iter().zip(&self.h)) {
+                s += jdk * qk - wk * hk;
             }
             self.b[j] = s;
         }
@@ -364,12 +370,18 @@ impl Plant {
     /// q̈ = M⁻¹ (T − h − J_Ωᵀ f) at the state of the last update.
     pub fn acceleration(&self, cs: &ConstraintSpace, tau: &[f64], f: &[f64], qdd: &mut [f64]) {
         let jc = cs.j_c();
-        for i in 0..self.n {
-            let mut s = tau[i] - self.h[i];
-            for j in 0..self.m {
-                s -= jc[(j, i)] * f[j];
+        // column i of J_c holds J_Ω[.., i] in its first m entries
+        for (((q, t), h), col) in qdd
+            .iter_mut()
+            .zip(tau)
+            .zip(&self.h)
+            .zip(jc.as_slice().chunks_exact(jc.nrows()))
+        {
+            let mut s = t - h;
+            for (jji, fj) in col[..self.m].iter().zip(f) {
+                s -= jji * fj;
             }
-            qdd[i] = s;
+            *q = s;
         }
         cholesky_solve_in_place(&self.chol, qdd);
     }
