@@ -654,8 +654,10 @@ fn lower_t_mul_fixed<const N: usize>(out: &mut DMatrix<f64>, l: &DMatrix<f64>, x
 }
 
 /// (‖L‖_F, ‖L⁻¹‖_F) of a lower-triangular L (the strict upper triangle is
-/// not read), L⁻¹ by forward substitution; ‖L⁻¹‖_F = ∞ when a diagonal entry
-/// is zero or anything is not finite. Allocation-free.
+/// not read), L⁻¹ by forward substitution with the diagonal's reciprocals
+/// (multiplications on the substitution chains, column sums of squares
+/// added at the end: a bound's input, rounding is immaterial); ‖L⁻¹‖_F = ∞
+/// when a diagonal entry is zero or anything is not finite. Allocation-free.
 pub(crate) fn lower_frobenius_and_inverse(l: &DMatrix<f64>) -> (f64, f64) {
     match l.nrows() {
         6 => lower_fro_fixed::<6>(l),
@@ -675,14 +677,16 @@ pub(crate) fn lower_frobenius_and_inverse(l: &DMatrix<f64>) -> (f64, f64) {
             let mut x = vec![0.0; n];
             for j in 0..n {
                 x.fill(0.0);
+                let mut sum = 0.0;
                 for i in j..n {
                     let mut s = if i == j { 1.0 } else { 0.0 };
                     for k in j..i {
                         s -= l[(i, k)] * x[k];
                     }
-                    x[i] = s / l[(i, i)];
-                    inv += x[i] * x[i];
+                    x[i] = s * (1.0 / l[(i, i)]);
+                    sum += x[i] * x[i];
                 }
+                inv += sum;
             }
             finite_pair(fro, inv)
         }
@@ -700,24 +704,29 @@ fn lower_fro_fixed<const N: usize>(l: &DMatrix<f64>) -> (f64, f64) {
     for (col, src) in m.iter_mut().zip(l.as_slice().chunks_exact(N)) {
         col.copy_from_slice(src);
     }
-    let mut fro = 0.0;
-    for (c, col) in m.iter().enumerate() {
-        for v in &col[c..] {
-            fro += v * v;
-        }
-    }
-    let mut inv = 0.0;
-    for j in 0..N {
+    let fro: f64 = m
+        .iter()
+        .enumerate()
+        .map(|(c, col)| col[c..].iter().map(|v| v * v).sum::<f64>())
+        .sum();
+    // the reciprocals of the diagonal first (N independent divisions), then
+    // multiplications on the substitution chains, each column's sum of
+    // squares of its own (the columns are independent chains); a zero
+    // diagonal entry gives ±∞ or NaN, reported as ∞ below
+    let rd: [f64; N] = std::array::from_fn(|i| 1.0 / m[i][i]);
+    let mut col_sums = [0.0f64; N];
+    for (j, sum) in col_sums.iter_mut().enumerate() {
         let mut x = [0.0f64; N];
         for i in j..N {
             let mut s = if i == j { 1.0 } else { 0.0 };
             for k in j..i {
                 s -= m[k][i] * x[k];
             }
-            x[i] = s / m[i][i];
-            inv += x[i] * x[i];
+            x[i] = s * rd[i];
+            *sum += x[i] * x[i];
         }
     }
+    let inv: f64 = col_sums.iter().sum();
     finite_pair(fro, inv)
 }
 
