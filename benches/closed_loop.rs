@@ -4,7 +4,7 @@
 //! controller (its own constraint-space update included: what a real-robot
 //! loop pays per sample; with the Euclidean and the log-det adaptation), one plant evaluation (constraint-space update at
 //! the true state, the Schur-complement force and q̈), and a 10 s run at
-//! 1 kHz with RK4.
+//! 1 kHz with RK4; the six logged pseudo-inertia margins of a row alone.
 
 #![allow(non_snake_case)] // e_F, the paper's ∫e_f dt
 
@@ -156,6 +156,21 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // the six logged pseudo-inertia margins of one row (`pseudo_inertia_min_eig`),
+    // one body after the other
+    let mats: Vec<[[f64; 4]; 4]> = theta
+        .chunks_exact(10)
+        .map(|p| holodyn::physical::pseudo_inertia(p).into())
+        .collect();
+    g.bench_function("pseudo_inertia_min_eig_6_single", |b| {
+        b.iter(|| {
+            let mut out = [0.0; 6];
+            for (o, a) in out.iter_mut().zip(black_box(&mats)) {
+                *o = holodyn::linalg::sym4_min_eigenvalue(a);
+            }
+            out
+        })
+    });
     let tau = law.tau().to_vec();
     g.bench_function("plant_step", |b| {
         b.iter(|| {
