@@ -4,7 +4,9 @@
 //! controller (its own constraint-space update included: what a real-robot
 //! loop pays per sample; with the Euclidean and the log-det adaptation), one plant evaluation (constraint-space update at
 //! the true state, the Schur-complement force and q̈), and a 10 s run at
-//! 1 kHz with RK4; the six logged pseudo-inertia margins of a row alone.
+//! 1 kHz with RK4; the six logged pseudo-inertia margins of a row alone
+//! (one body after the other and batched, at Θ̂ = 1.5 Θ and at the end of
+//! the run).
 
 #![allow(non_snake_case)] // e_F, the paper's ∫e_f dt
 
@@ -156,8 +158,8 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    // the six logged pseudo-inertia margins of one row (`pseudo_inertia_min_eig`),
-    // one body after the other
+    // the six logged pseudo-inertia margins of one row (`pseudo_inertia_min_eig`)
+    // at Θ̂ = 1.5 Θ, one body after the other
     let mats: Vec<[[f64; 4]; 4]> = theta
         .chunks_exact(10)
         .map(|p| holodyn::physical::pseudo_inertia(p).into())
@@ -168,6 +170,14 @@ fn bench(c: &mut Criterion) {
             for (o, a) in out.iter_mut().zip(black_box(&mats)) {
                 *o = holodyn::linalg::sym4_min_eigenvalue(a);
             }
+            out
+        })
+    });
+    // the same six in one batched call, side by side in lockstep (bit for bit the same)
+    g.bench_function("pseudo_inertia_min_eig_6_batched", |b| {
+        b.iter(|| {
+            let mut out = [0.0; 6];
+            holodyn::linalg::sym4_min_eigenvalues(black_box(&mats), &mut out);
             out
         })
     });
@@ -213,6 +223,37 @@ fn bench(c: &mut Criterion) {
             sim.run(&q, &qd, &traj, &mut log, None).unwrap();
             assert_eq!(log.status.status, holodyn::sim::Status::Ok);
             log.len()
+        })
+    });
+    // the six margins again on Θ̂ at the end of that run (the matrices the
+    // log sees: more rotations per body than at 1.5 Θ), single and batched
+    // (run here when the filter skipped the benchmark above; not otherwise, so
+    // that a callgrind count of `run_10s` stays one run)
+    if log.len() == 0 {
+        sim.run(&q, &qd, &traj, &mut log, None).unwrap();
+    }
+    let n_theta = theta.len();
+    let theta_end = &log.theta_hat[log.theta_hat.len() - n_theta..];
+    let mats_end: Vec<[[f64; 4]; 4]> = theta_end
+        .chunks_exact(10)
+        .map(|p| holodyn::physical::pseudo_inertia(p).into())
+        .collect();
+    g.sample_size(100);
+    g.measurement_time(Duration::from_secs(5));
+    g.bench_function("pseudo_inertia_min_eig_6_single_run_end", |b| {
+        b.iter(|| {
+            let mut out = [0.0; 6];
+            for (o, a) in out.iter_mut().zip(black_box(&mats_end)) {
+                *o = holodyn::linalg::sym4_min_eigenvalue(a);
+            }
+            out
+        })
+    });
+    g.bench_function("pseudo_inertia_min_eig_6_batched_run_end", |b| {
+        b.iter(|| {
+            let mut out = [0.0; 6];
+            holodyn::linalg::sym4_min_eigenvalues(black_box(&mats_end), &mut out);
+            out
         })
     });
     g.finish();

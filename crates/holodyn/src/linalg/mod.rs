@@ -7,7 +7,8 @@
 //! parameters and least-squares identification; in [`dense`], the n × n
 //! kernels of the constraint layer (LU, products, fixed-size inverses, the
 //! Householder QR of the null space, row selection); in [`sym4`], the
-//! smallest eigenvalue of a symmetric 4×4 (cyclic Jacobi).
+//! smallest eigenvalue of a symmetric 4×4 (cyclic Jacobi; one matrix, or a
+//! batch in lockstep).
 //! (nalgebra's own dynamic products allocate packing buffers, its fixed-size
 //! routines need the size at compile time.)
 
@@ -16,7 +17,7 @@ use nalgebra::DMatrix;
 mod dense;
 pub(crate) use dense::*;
 mod sym4;
-pub use sym4::sym4_min_eigenvalue;
+pub use sym4::{sym4_min_eigenvalue, sym4_min_eigenvalues, sym4_min_eigenvalues_with};
 
 /// out = A x. Matrices of 2–7 rows (every J_a, J_c, J_c⁻¹) go through
 /// [`mat_vec_fixed`]: the same sums in the same order, so the same bits.

@@ -26,6 +26,33 @@
 //! a diagonal matrix costs one sweep of comparisons and is returned bit for
 //! bit.
 //!
+//! **Batches** ([`sym4_min_eigenvalues`], what the simulation log uses: all
+//! bodies of a row in one call): each rotation is a serial chain of two
+//! square roots and three divisions, so one matrix after the other leaves
+//! the core waiting on latency. The batched form runs [`LANES`] matrices in
+//! lockstep, one lane each, in two groups of [`GROUP`] (one AVX2 register
+//! per value, or two SSE2 ones; [`crate::dispatch`] picks the AVX2 copy):
+//! the same sweeps, the same rotations in the same order with the same
+//! operations on every lane, so each result is bit for bit the single
+//! form's. A lane whose |a_pq| ≤ u·s keeps its values by a bitwise select
+//! (not by a rotation through 0, which could turn −0 into +0); each lane
+//! keeps its own s, scale, tolerance, Kato–Temple stop, NaN and sweep
+//! count, a stopped lane rotates no more, and a group none of whose lanes
+//! rotates in a plane skips that rotation. The chunk runs until its slowest
+//! lane stops, so a batch costs about as long as its slowest matrix alone
+//! (the other lanes' chains overlap with it) rather than the sum.
+//! On the six pseudo-inertias of the PUMA 560 closed-loop benchmark
+//! (`closed_loop` bench, AVX2 copy, five runs on a loaded 2-core machine):
+//! at the Θ̂ the 10 s run ends with, 0.93–1.48 µs per row batched against
+//! 3.0–3.6 µs one after the other (2–3.7×); at Θ̂ = 1.5 Θ, where one body
+//! takes 18 rotations and the others at most 9 (a batch cannot be shorter
+//! than its slowest matrix), 0.89–1.17 against 1.02–1.22 µs, a gain of the
+//! order of the noise. In the 10 s run the margins' share of the wall-clock
+//! time falls from 17.9% to 8.6% (perf cpu-clock samples).
+//! It executes more instructions, not fewer (lanes that have stopped or
+//! skip a rotation still run through it): ~11,000 per row of six on the
+//! SSE2 copy against ~7,000 one at a time (callgrind, the 10 s run).
+//!
 //! **Accuracy**: every rotation is an orthogonal similarity computed with a
 //! backward error of a few u‖A‖_F (Wilkinson; §8.5.4), so the final matrix
 //! is an exact orthogonal similarity of A + E with ‖E‖_F ≤ k·u‖A‖_F (k
@@ -71,14 +98,52 @@ pub fn sym4_min_eigenvalue(a: &[[f64; 4]; 4]) -> f64 {
 
 /// [`sym4_min_eigenvalue`] and the number of sweeps it ran.
 pub(crate) fn sym4_min_eigenvalue_sweeps(a: &[[f64; 4]; 4]) -> (f64, usize) {
-    // the upper triangle, row by row: u[idx(i, j)] = a[i][j], i ≤ j
+    let Some(Prepared { mut u, s, scale, tol }) = prepare(a) else {
+        return (f64::NAN, 0);
+    };
+    let mut sweeps = 0;
+    while sweeps < MAX_SWEEPS {
+        sweeps += 1;
+        // the largest |a_pq| rotated away in this sweep (0: none rotated)
+        let mut big = rotate::<0, 1>(&mut u, tol);
+        big = max(big, rotate::<0, 2>(&mut u, tol));
+        big = max(big, rotate::<0, 3>(&mut u, tol));
+        big = max(big, rotate::<1, 2>(&mut u, tol));
+        big = max(big, rotate::<1, 3>(&mut u, tol));
+        big = max(big, rotate::<2, 3>(&mut u, tol));
+        // the Kato–Temple test only once the rotations were small (it cannot
+        // pass before: see `min_isolated`), to spare its cost on early sweeps
+        if stops(big, s, &u, tol) {
+            break;
+        }
+    }
+    (finish(&u, scale), sweeps)
+}
+
+/// The packed, scaled triangle of one input and its constants: shared by the
+/// single and the batched form, so both start from the same bits.
+struct Prepared {
+    /// the upper triangle, row by row: u[idx(i, j)] = a[i][j]·scale, i ≤ j
+    u: [f64; 10],
+    /// max |a_ij|·scale
+    s: f64,
+    /// 1, 2^-500 or 2^500 (module docs, Range)
+    scale: f64,
+    /// the rotation threshold u·s (u = ε/2)
+    tol: f64,
+}
+
+/// [`Prepared`] for `a`, or None when an entry of its upper triangle is not
+/// finite.
+#[inline(always)]
+fn prepare(a: &[[f64; 4]; 4]) -> Option<Prepared> {
     let mut u = [
         a[0][0], a[0][1], a[0][2], a[0][3], a[1][1], a[1][2], a[1][3], a[2][2], a[2][3], a[3][3],
     ];
     let mut s = 0.0f64;
     for v in u {
         if !v.is_finite() {
-            return (f64::NAN, 0);
+            return None;
         }
         s = max(s, v.abs());
     }
@@ -101,24 +166,21 @@ pub(crate) fn sym4_min_eigenvalue_sweeps(a: &[[f64; 4]; 4]) -> (f64, usize) {
         s *= scale;
     }
     let tol = 0.5 * f64::EPSILON * s;
-    let mut sweeps = 0;
-    while sweeps < MAX_SWEEPS {
-        sweeps += 1;
-        // the largest |a_pq| rotated away in this sweep (0: none rotated)
-        let mut big = rotate::<0, 1>(&mut u, tol);
-        big = max(big, rotate::<0, 2>(&mut u, tol));
-        big = max(big, rotate::<0, 3>(&mut u, tol));
-        big = max(big, rotate::<1, 2>(&mut u, tol));
-        big = max(big, rotate::<1, 3>(&mut u, tol));
-        big = max(big, rotate::<2, 3>(&mut u, tol));
-        // the Kato–Temple test only once the rotations were small (it cannot
-        // pass before: see `min_isolated`), to spare its cost on early sweeps
-        if big == 0.0 || (big <= KT_GATE * s && min_isolated(&u, tol)) {
-            break;
-        }
-    }
+    Some(Prepared { u, s, scale, tol })
+}
+
+/// The stop after a sweep whose largest rotated |a_pq| was `big`: none
+/// rotated, or the Kato–Temple test passes (run only after small rotations).
+#[inline(always)]
+fn stops(big: f64, s: f64, u: &[f64; 10], tol: f64) -> bool {
+    big == 0.0 || (big <= KT_GATE * s && min_isolated(u, tol))
+}
+
+/// The smallest diagonal entry, scaled back.
+#[inline(always)]
+fn finish(u: &[f64; 10], scale: f64) -> f64 {
     let min = min(min(u[idx(0, 0)], u[idx(1, 1)]), min(u[idx(2, 2)], u[idx(3, 3)]));
-    (min / scale, sweeps)
+    min / scale
 }
 
 /// The Kato–Temple stop: whether the smallest diagonal entry d_i is within
@@ -227,6 +289,279 @@ fn rotate<const P: usize, const Q: usize>(u: &mut [f64; 10], tol: f64) -> f64 {
     }
     apq.abs()
 }
+
+/// How many matrices [`sym4_min_eigenvalues`] runs in lockstep: two
+/// groups of [`GROUP`].
+pub(crate) const LANES: usize = 2 * GROUP;
+
+/// The lanes that rotate together (one AVX2 register, two SSE2 ones); a
+/// group none of whose lanes rotates in a plane skips that rotation.
+const GROUP: usize = 4;
+
+/// One group's packed triangles, structure of arrays: u[k][l] is entry k
+/// ([`idx`]) of lane l.
+type Group = [[f64; GROUP]; 10];
+
+/// The smallest eigenvalue of each symmetric 4×4 matrix of `mats` into
+/// `out` (the same length): bit for bit [`sym4_min_eigenvalue`] of each,
+/// NaN for one with a non-finite entry, but eight matrices at a time in
+/// lockstep (module docs, Batches). Allocation-free.
+///
+/// # Panics
+/// If `out.len() != mats.len()`.
+pub fn sym4_min_eigenvalues(mats: &[[[f64; 4]; 4]], out: &mut [f64]) {
+    assert_eq!(
+        mats.len(),
+        out.len(),
+        "sym4_min_eigenvalues: {} matrices, {} outputs",
+        mats.len(),
+        out.len()
+    );
+    sym4_min_eigenvalues_with(out, |k| mats[k]);
+}
+
+/// [`sym4_min_eigenvalues`] of the matrices `mat(0)`, …, `mat(out.len() − 1)`
+/// (each built when its chunk of eight is loaded: no array of them).
+pub fn sym4_min_eigenvalues_with(out: &mut [f64], mut mat: impl FnMut(usize) -> [[f64; 4]; 4]) {
+    for (c, chunk) in out.chunks_mut(LANES).enumerate() {
+        // the tail's unused lanes: zero matrices, marked finished from the start
+        let mut a = [[[0.0; 4]; 4]; LANES];
+        for (l, m) in a.iter_mut().take(chunk.len()).enumerate() {
+            *m = mat(c * LANES + l);
+        }
+        let (min, _) = min_eigenvalues_lanes(&a, chunk.len());
+        chunk.copy_from_slice(&min[..chunk.len()]);
+    }
+}
+
+crate::dispatch::avx2_dispatch! {
+/// The lockstep kernel on the first `live` lanes of `a` (the others are not
+/// read and give NaN, 0 sweeps): their smallest eigenvalues and sweep
+/// counts, each those of [`sym4_min_eigenvalue_sweeps`].
+#[inline(never)]
+fn min_eigenvalues_lanes(a: &[[[f64; 4]; 4]; LANES], live: usize) -> ([f64; LANES], [usize; LANES]) {
+    lockstep(a, live)
+}
+}
+
+/// [`min_eigenvalues_lanes`]: the single form's loop with one lane per
+/// matrix. A lane rotates when its own test passes (|a_pq| > its `gate`);
+/// otherwise every value it would write is replaced by the old one (a
+/// select, not a rotation by 0, which could turn −0 into +0). A finished
+/// lane gets `gate` = ∞: it never rotates again and keeps its bits.
+#[inline(always)]
+fn lockstep(a: &[[[f64; 4]; 4]; LANES], live: usize) -> ([f64; LANES], [usize; LANES]) {
+    const GROUPS: usize = LANES / GROUP;
+    let mut u = [[[0.0; GROUP]; 10]; GROUPS];
+    let mut gate = [[f64::INFINITY; GROUP]; GROUPS];
+    let (mut s, mut scale, mut tol) = ([0.0; LANES], [1.0; LANES], [0.0; LANES]);
+    let mut running = [false; LANES];
+    let mut min = [f64::NAN; LANES];
+    let mut sweeps = [0usize; LANES];
+    let live = live.min(LANES);
+    for l in 0..live {
+        if let Some(p) = prepare(&a[l]) {
+            let (g, i) = (l / GROUP, l % GROUP);
+            for (uk, pk) in u[g].iter_mut().zip(p.u) {
+                uk[i] = pk;
+            }
+            gate[g][i] = p.tol;
+            (s[l], scale[l], tol[l]) = (p.s, p.scale, p.tol);
+            running[l] = true;
+        }
+    }
+    let mut sweep = 0;
+    while sweep < MAX_SWEEPS && running.contains(&true) {
+        sweep += 1;
+        // plane by plane, the groups one after the other: their chains are
+        // independent and overlap in the core
+        let mut big = [[0.0; GROUP]; GROUPS];
+        for g in 0..GROUPS {
+            big[g] = rotate_lanes::<0, 1>(&mut u[g], &gate[g]);
+        }
+        for g in 0..GROUPS {
+            max_lanes(&mut big[g], rotate_lanes::<0, 2>(&mut u[g], &gate[g]));
+        }
+        for g in 0..GROUPS {
+            max_lanes(&mut big[g], rotate_lanes::<0, 3>(&mut u[g], &gate[g]));
+        }
+        for g in 0..GROUPS {
+            max_lanes(&mut big[g], rotate_lanes::<1, 2>(&mut u[g], &gate[g]));
+        }
+        for g in 0..GROUPS {
+            max_lanes(&mut big[g], rotate_lanes::<1, 3>(&mut u[g], &gate[g]));
+        }
+        for g in 0..GROUPS {
+            max_lanes(&mut big[g], rotate_lanes::<2, 3>(&mut u[g], &gate[g]));
+        }
+        for l in 0..LANES {
+            let (g, i) = (l / GROUP, l % GROUP);
+            if running[l] && stops(big[g][i], s[l], &lane(&u[g], i), tol[l]) {
+                running[l] = false;
+                gate[g][i] = f64::INFINITY;
+                sweeps[l] = sweep;
+            }
+        }
+    }
+    for l in 0..live {
+        if running[l] {
+            sweeps[l] = sweep; // the cap
+        }
+        if sweeps[l] > 0 {
+            min[l] = finish(&lane(&u[l / GROUP], l % GROUP), scale[l]);
+        }
+    }
+    (min, sweeps)
+}
+
+/// Lane i of a group, as the single form's packed triangle.
+#[inline(always)]
+fn lane(u: &Group, i: usize) -> [f64; 10] {
+    let mut v = [0.0; 10];
+    for (vk, uk) in v.iter_mut().zip(u) {
+        *vk = uk[i];
+    }
+    v
+}
+
+/// big ← max(big, b) lane by lane.
+#[inline(always)]
+fn max_lanes(big: &mut [f64; GROUP], b: [f64; GROUP]) {
+    for (x, y) in big.iter_mut().zip(b) {
+        *x = max(*x, y);
+    }
+}
+
+/// [`rotate`] on every lane of a group whose |a_PQ| > `gate`, the same
+/// operations (branch-free: `rotate`'s two formulas for t become one
+/// division, sign(τ)/(|τ| + √(1 + τ²)) or 0.5/τ, the same bits since the
+/// first denominator is positive); the other lanes keep their values (a
+/// bitwise select), and when none rotates the group skips the work. Returns
+/// each lane's |a_PQ| if it rotated, else 0.
+#[inline(always)]
+fn rotate_lanes<const P: usize, const Q: usize>(u: &mut Group, gate: &[f64; GROUP]) -> [f64; GROUP] {
+    let apq = L4(u[idx(P, Q)]);
+    let on = apq.abs().gt(L4(*gate));
+    if on.none() {
+        return [0.0; GROUP];
+    }
+    let (app, aqq) = (L4(u[idx(P, P)]), L4(u[idx(Q, Q)]));
+    let tau = (aqq - app) / (L4::splat(2.0) * apq);
+    let one = L4::splat(1.0);
+    let near = tau.abs().lt(L4::splat(1e150));
+    let num = near.select(one.copysign(tau), L4::splat(0.5));
+    let den = near.select(tau.abs() + (one + tau * tau).sqrt(), tau);
+    let t = num / den;
+    let c = one / (one + t * t).sqrt();
+    let sn = t * c;
+    u[idx(P, P)] = on.select(app - t * apq, app).0;
+    u[idx(Q, Q)] = on.select(aqq + t * apq, aqq).0;
+    u[idx(P, Q)] = on.select(L4::splat(0.0), apq).0;
+    let mut r = 0;
+    while r < 4 {
+        if r != P && r != Q {
+            let (rp, rq) = (L4(u[idx(r, P)]), L4(u[idx(r, Q)]));
+            u[idx(r, P)] = on.select(c * rp - sn * rq, rp).0;
+            u[idx(r, Q)] = on.select(sn * rp + c * rq, rq).0;
+        }
+        r += 1;
+    }
+    on.select(apq.abs(), L4::splat(0.0)).0
+}
+
+/// A group's lanes as one value: lane-wise IEEE operations written as loops
+/// over the 4 lanes (which LLVM turns into vector instructions), each the
+/// same operation as the scalar one, so the same bits.
+#[derive(Clone, Copy)]
+struct L4([f64; GROUP]);
+
+/// A lane mask: all ones (true) or zero per lane.
+#[derive(Clone, Copy)]
+struct M4([u64; GROUP]);
+
+impl L4 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        L4([v; GROUP])
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut o = self.0;
+        for v in o.iter_mut() {
+            *v = f(*v);
+        }
+        L4(o)
+    }
+    #[inline(always)]
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut o = self.0;
+        for (x, y) in o.iter_mut().zip(b.0) {
+            *x = f(*x, y);
+        }
+        L4(o)
+    }
+    #[inline(always)]
+    fn cmp(self, b: Self, f: impl Fn(f64, f64) -> bool) -> M4 {
+        let mut m = [0u64; GROUP];
+        for (k, (x, y)) in m.iter_mut().zip(self.0.iter().zip(b.0)) {
+            *k = if f(*x, y) { !0 } else { 0 };
+        }
+        M4(m)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        self.zip(sign, f64::copysign)
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> M4 {
+        self.cmp(b, |x, y| x > y)
+    }
+    #[inline(always)]
+    fn lt(self, b: Self) -> M4 {
+        self.cmp(b, |x, y| x < y)
+    }
+}
+
+impl M4 {
+    /// Lane by lane: `a` where the mask is set, else `b` (the bits of one
+    /// or the other).
+    #[inline(always)]
+    fn select(self, a: L4, b: L4) -> L4 {
+        let mut o = [0.0; GROUP];
+        for (i, x) in o.iter_mut().enumerate() {
+            *x = f64::from_bits((a.0[i].to_bits() & self.0[i]) | (b.0[i].to_bits() & !self.0[i]));
+        }
+        L4(o)
+    }
+    #[inline(always)]
+    fn none(self) -> bool {
+        self.0.iter().fold(0, |a, m| a | m) == 0
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl core::ops::$tr for L4 {
+            type Output = L4;
+            #[inline(always)]
+            fn $f(self, b: L4) -> L4 {
+                self.zip(b, |x, y| x $op y)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
 
 #[cfg(test)]
 mod tests {
@@ -529,5 +864,139 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The matrices of the tests above (a few of each kind), with signed
+    /// zeros, NaN and ±∞ lanes, and diagonal ones, in a mixed order: every
+    /// chunk of a batch holds lanes of different kinds and sweep counts.
+    fn batch_matrices() -> Vec<[[f64; 4]; 4]> {
+        let mut rng = crate::prng::SplitMix64::new(61);
+        let mut mats = Vec::new();
+        for trial in 0..100 {
+            let (m, _) = integer_rotation(&mut rng);
+            let mut ri = |k: f64| rng.uniform(-k, k).round();
+            let x = ri(1e5);
+            let lam = match trial % 4 {
+                0 => [ri(1e5), ri(1e5), ri(1e5), ri(1e5)],
+                1 => [x, x, ri(1e5), x],
+                2 => [0.0, 0.0, ri(10.0), ri(1e5)],
+                _ => [x, x + 1.0, x + 2.0, -x],
+            };
+            let a = to_arr(&(m * Matrix4::from_diagonal(&nalgebra::Vector4::from(lam)) * m.transpose()));
+            mats.push(a);
+            mats.push(scaled(&a, SCALES[trial % SCALES.len()] / fro(&a).max(1.0)));
+            mats.push(scaled(&a, 2f64.powi([-1000, -450, 450, 1000][trial % 4])));
+            let b = random_sym(&mut || rng.uniform(-1.0, 1.0));
+            mats.push(scaled(&b, SCALES[trial % SCALES.len()]));
+            // nearly diagonal: few rotations, Kato–Temple stops
+            let mut c = random_sym(&mut || 1e-9 * rng.uniform(-1.0, 1.0));
+            for (i, row) in c.iter_mut().enumerate() {
+                row[i] = rng.uniform(-1.0, 1.0);
+            }
+            mats.push(c);
+        }
+        // diagonal, with signed zeros (kept bit for bit: -0 is the minimum of the first)
+        let mut d = [[-0.0; 4]; 4];
+        (d[0][0], d[1][1], d[2][2], d[3][3]) = (-0.0, 1.0, 2.0, 3.0);
+        mats.push(d);
+        (d[0][0], d[1][1], d[2][2], d[3][3]) = (5.0, -2.0, 0.0, -0.0);
+        mats.push(d);
+        mats.push([[0.0; 4]; 4]);
+        mats.push([[-0.0; 4]; 4]);
+        // a rotation in one plane, signed zeros elsewhere
+        let mut e = [[-0.0; 4]; 4];
+        (e[0][0], e[1][1], e[0][1], e[1][0], e[2][2], e[3][3]) = (1.0, 2.0, 0.5, 0.5, -0.0, 3.0);
+        mats.push(e);
+        // subnormal and near f64::MAX (power_of_two_scaling_is_exact_at_any_magnitude)
+        let tiny = f64::from_bits(1);
+        let mut f = [[0.0; 4]; 4];
+        (f[0][0], f[1][1], f[0][1], f[1][0], f[2][2], f[3][3]) =
+            (3.0 * tiny, 3.0 * tiny, tiny, tiny, 5.0 * tiny, 5.0 * tiny);
+        mats.push(f);
+        let mut g = [[0.0; 4]; 4];
+        (g[0][0], g[0][1], g[1][0], g[1][1]) = (0.9 * f64::MAX, 0.1 * f64::MAX, 0.1 * f64::MAX, -0.9 * f64::MAX);
+        mats.push(g);
+        // |τ| ≥ 1e150 (rotate's second formula): a_pq tiny against a_qq − a_pp
+        let mut h = [[0.0; 4]; 4];
+        (h[0][0], h[1][1], h[0][1], h[1][0], h[2][2], h[3][3]) = (0.0, 1.0, 1e-160, 1e-160, 2.0, 3.0);
+        mats.push(h);
+        mats.push(scaled(&h, 1e-150));
+        // non-finite lanes
+        let base = mats[0];
+        for (k, bad) in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY].into_iter().enumerate() {
+            for (i, j) in [(0, 0), (1, 3), (2, 3), (3, 3)] {
+                let mut b = scaled(&base, 1.0 + k as f64);
+                b[i][j] = bad;
+                b[j][i] = bad;
+                mats.push(b);
+            }
+        }
+        // mix the kinds
+        for i in (1..mats.len()).rev() {
+            let j = (rng.next_f64() * (i + 1) as f64) as usize;
+            mats.swap(i, j.min(i));
+        }
+        mats
+    }
+
+    /// The batched form against [`sym4_min_eigenvalue`] bit for bit, for
+    /// every batch length 1..=2·LANES + 1 (full chunks, padded tails, one
+    /// lane in the last chunk), on the AVX2 and the baseline kernel; the
+    /// lockstep kernel's sweep counts against the single form's.
+    #[test]
+    fn batch_matches_single_bit_for_bit() {
+        let mats = batch_matrices();
+        let want: Vec<u64> = mats.iter().map(|a| sym4_min_eigenvalue(a).to_bits()).collect();
+        let sweeps: Vec<usize> = mats.iter().map(|a| sym4_min_eigenvalue_sweeps(a).1).collect();
+        // the set is not trivial: NaN, signed zeros, 1 to several sweeps
+        assert!(want.iter().any(|&b| f64::from_bits(b).is_nan()));
+        assert!(want.iter().any(|&b| b == (-0.0f64).to_bits()));
+        let (lo, hi) = (sweeps.iter().filter(|&&s| s > 0).min(), sweeps.iter().max());
+        assert!(lo == Some(&1) && *hi.unwrap() >= 4, "sweeps {lo:?}..{hi:?}");
+        for avx2 in [false, true] {
+            crate::dispatch::set_avx2(avx2);
+            for len in 1..=2 * LANES + 1 {
+                let mut out = vec![0.0; len];
+                for start in (0..mats.len() - len).step_by(len.min(5)) {
+                    sym4_min_eigenvalues(&mats[start..start + len], &mut out);
+                    for (k, o) in out.iter().enumerate() {
+                        assert_eq!(
+                            o.to_bits(),
+                            want[start + k],
+                            "avx2 {avx2}, batch of {len} at {start}, lane {k}: {o:e} vs {:e} for {:?}",
+                            f64::from_bits(want[start + k]),
+                            mats[start + k]
+                        );
+                    }
+                }
+            }
+            // the kernel itself: minima and sweep counts of each lane
+            for start in (0..mats.len() - LANES).step_by(3) {
+                let live = 1 + start % LANES;
+                let mut a = [[[7.0; 4]; 4]; LANES];
+                a[..live].copy_from_slice(&mats[start..start + live]);
+                let (min, n) = min_eigenvalues_lanes(&a, live);
+                for l in 0..LANES {
+                    if l < live {
+                        assert_eq!(min[l].to_bits(), want[start + l], "avx2 {avx2}, lane {l}");
+                        assert_eq!(n[l], sweeps[start + l], "avx2 {avx2}, lane {l}");
+                    } else {
+                        assert!(min[l].is_nan() && n[l] == 0, "unused lane {l}");
+                    }
+                }
+            }
+        }
+        crate::dispatch::set_avx2(true);
+        // the closure form builds the same matrices
+        let mut out = vec![0.0; mats.len()];
+        sym4_min_eigenvalues_with(&mut out, |k| mats[k]);
+        assert_eq!(out.iter().map(|o| o.to_bits()).collect::<Vec<_>>(), want);
+        sym4_min_eigenvalues(&[], &mut []);
+    }
+
+    #[test]
+    #[should_panic(expected = "2 matrices, 3 outputs")]
+    fn batch_lengths_must_agree() {
+        sym4_min_eigenvalues(&[[[0.0; 4]; 4]; 2], &mut [0.0; 3]);
     }
 }

@@ -595,11 +595,13 @@ impl Simulation {
         log.q.extend_from_slice(q);
         log.qd.extend_from_slice(qd);
         log.theta_hat.extend_from_slice(theta);
-        log.pseudo_inertia_min_eig.extend(
-            theta
-                .chunks_exact(crate::model::PARAMS_PER_BODY)
-                .map(pseudo_inertia_min_eig),
+        // one batched call for all bodies, written in place (within capacity)
+        let (start, bodies) = (
+            log.pseudo_inertia_min_eig.len(),
+            theta.len() / crate::model::PARAMS_PER_BODY,
         );
+        log.pseudo_inertia_min_eig.resize(start + bodies, 0.0);
+        pseudo_inertia_min_eigs(theta, &mut log.pseudo_inertia_min_eig[start..]);
         if let Some(b) = self.ctrl.law().base() {
             log.beta_hat.extend(b.independent.iter().map(|&c| theta[c]));
         }
@@ -622,12 +624,26 @@ impl Simulation {
     }
 }
 
-/// The smallest eigenvalue of one body's 4×4 pseudo-inertia (the logged
-/// `pseudo_inertia_min_eig`) by the fixed-size Jacobi kernel
-/// [`crate::linalg::sym4_min_eigenvalue`] (within a few ε‖J‖_F of the exact
-/// value), NaN for non-finite parameters.
+/// The smallest eigenvalue of each body's 4×4 pseudo-inertia Ĵ_i(Θ̂) (the
+/// logged `pseudo_inertia_min_eig`; `theta` 10 per body, `out` one per body)
+/// by the fixed-size Jacobi kernel, the bodies side by side
+/// ([`crate::linalg::sym4_min_eigenvalues_with`]: bit for bit
+/// [`crate::linalg::sym4_min_eigenvalue`] of each, within a few ε‖J‖_F of
+/// the exact value), NaN for non-finite parameters.
+fn pseudo_inertia_min_eigs(theta: &[f64], out: &mut [f64]) {
+    const P: usize = crate::model::PARAMS_PER_BODY;
+    debug_assert_eq!(theta.len(), P * out.len());
+    crate::linalg::sym4_min_eigenvalues_with(out, |k| {
+        crate::physical::pseudo_inertia(&theta[P * k..P * (k + 1)]).into()
+    });
+}
+
+/// One body's margin by [`pseudo_inertia_min_eigs`].
+#[cfg(test)]
 fn pseudo_inertia_min_eig(p: &[f64]) -> f64 {
-    crate::linalg::sym4_min_eigenvalue(&crate::physical::pseudo_inertia(p).into())
+    let mut out = [0.0];
+    pseudo_inertia_min_eigs(p, &mut out);
+    out[0]
 }
 
 #[cfg(test)]
@@ -675,6 +691,34 @@ mod tests {
                 let mut p = sets[0].clone();
                 p[k] = bad;
                 assert!(super::pseudo_inertia_min_eig(&p).is_nan(), "{bad} at {k}");
+            }
+        }
+    }
+
+    /// The margins of a whole Θ̂ in one batched call: bit for bit the single
+    /// kernel on each body, for 1 to 9 bodies (PUMA and planar bodies, also
+    /// perturbed and non-finite ones).
+    #[test]
+    fn all_bodies_at_once_match_one_at_a_time() {
+        let mut rng = crate::prng::SplitMix64::new(7);
+        let mut theta = crate::robots::puma560().parameters().to_vec();
+        for k in 0..40 {
+            theta.push(theta[k] + 0.3 * rng.uniform(-1.0, 1.0) * (1.0 + theta[k].abs()));
+        }
+        theta[65] = f64::NAN;
+        theta[93] = f64::INFINITY;
+        let bodies = theta.len() / crate::model::PARAMS_PER_BODY;
+        let single: Vec<u64> = theta
+            .chunks_exact(crate::model::PARAMS_PER_BODY)
+            .map(|p| crate::linalg::sym4_min_eigenvalue(&crate::physical::pseudo_inertia(p).into()).to_bits())
+            .collect();
+        assert!(single.iter().filter(|&&b| f64::from_bits(b).is_nan()).count() == 2);
+        for n in 1..=9.min(bodies) {
+            for first in 0..=bodies - n {
+                let mut out = vec![0.0; n];
+                super::pseudo_inertia_min_eigs(&theta[10 * first..10 * (first + n)], &mut out);
+                let got: Vec<u64> = out.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, single[first..first + n], "{n} bodies from {first}");
             }
         }
     }
