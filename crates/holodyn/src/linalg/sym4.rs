@@ -30,8 +30,9 @@
 //! bodies of a row in one call): each rotation is a serial chain of two
 //! square roots and three divisions, so one matrix after the other leaves
 //! the core waiting on latency. The batched form runs [`LANES`] matrices in
-//! lockstep, one lane each, in two groups of [`GROUP`] (one AVX2 register
-//! per value, or two SSE2 ones; [`crate::dispatch`] picks the AVX2 copy):
+//! lockstep, one lane each, in four groups of [`GROUP`] = 2 (one SSE2
+//! register per value; [`crate::dispatch`] picks an AVX2-compiled copy
+//! where the CPU has it, the same operations in VEX form):
 //! the same sweeps, the same rotations in the same order with the same
 //! operations on every lane, so each result is bit for bit the single
 //! form's. A lane whose |a_pq| ≤ u·s keeps its values by a bitwise select
@@ -42,16 +43,19 @@
 //! lane stops, so a batch costs about as long as its slowest matrix alone
 //! (the other lanes' chains overlap with it) rather than the sum.
 //! On the six pseudo-inertias of the PUMA 560 closed-loop benchmark
-//! (`closed_loop` bench, AVX2 copy, five runs on a loaded 2-core machine):
-//! at the Θ̂ the 10 s run ends with, 0.93–1.48 µs per row batched against
-//! 3.0–3.6 µs one after the other (2–3.7×); at Θ̂ = 1.5 Θ, where one body
-//! takes 18 rotations and the others at most 9 (a batch cannot be shorter
-//! than its slowest matrix), 0.89–1.17 against 1.02–1.22 µs, a gain of the
-//! order of the noise. In the 10 s run the margins' share of the wall-clock
-//! time falls from 17.9% to 8.6% (perf cpu-clock samples).
-//! It executes more instructions, not fewer (lanes that have stopped or
-//! skip a rotation still run through it): ~11,000 per row of six on the
-//! SSE2 copy against ~7,000 one at a time (callgrind, the 10 s run).
+//! (`closed_loop` bench, AVX2 copy, load average ~1.2): at the Θ̂ the 10 s
+//! run ends with, 0.93 µs per row batched against 2.07 µs one after the
+//! other (2.2×); at Θ̂ = 1.5 Θ, where one body takes 18 rotations and the
+//! others at most 9 (a batch cannot be shorter than its slowest matrix),
+//! 0.65 against 0.73 µs. In the 10 s run the margins' share of the
+//! wall-clock time falls from 17.9% to 8.5–8.8% (perf cpu-clock samples)
+//! and the run from 129–131 ms to 116–117 ms. It executes more instructions, not fewer (a lane
+//! that has stopped or skips a rotation still runs through it when the
+//! other lane of its group rotates): ~9,600 per row of six on the SSE2 copy
+//! against ~7,000 one at a time (callgrind, the 10 s run). Groups of 4 (one
+//! AVX2 register) and of 1 (scalar lanes, overlapped by the core alone) were
+//! measured too: the same wall-clock share within the noise, ~11,200 and
+//! ~10,300 instructions per row.
 //!
 //! **Accuracy**: every rotation is an orthogonal similarity computed with a
 //! backward error of a few u‖A‖_F (Wilkinson; §8.5.4), so the final matrix
@@ -290,13 +294,14 @@ fn rotate<const P: usize, const Q: usize>(u: &mut [f64; 10], tol: f64) -> f64 {
     apq.abs()
 }
 
-/// How many matrices [`sym4_min_eigenvalues`] runs in lockstep: two
-/// groups of [`GROUP`].
-pub(crate) const LANES: usize = 2 * GROUP;
+/// How many matrices [`sym4_min_eigenvalues`] runs in lockstep: four
+/// groups of [`GROUP`] (the PUMA's six bodies and the Panda's seven in one
+/// chunk).
+pub(crate) const LANES: usize = 8;
 
-/// The lanes that rotate together (one AVX2 register, two SSE2 ones); a
-/// group none of whose lanes rotates in a plane skips that rotation.
-const GROUP: usize = 4;
+/// The lanes that rotate together (one SSE2 register per value); a group
+/// none of whose lanes rotates in a plane skips that rotation.
+const GROUP: usize = 2;
 
 /// One group's packed triangles, structure of arrays: u[k][l] is entry k
 /// ([`idx`]) of lane l.
@@ -440,49 +445,49 @@ fn max_lanes(big: &mut [f64; GROUP], b: [f64; GROUP]) {
 /// each lane's |a_PQ| if it rotated, else 0.
 #[inline(always)]
 fn rotate_lanes<const P: usize, const Q: usize>(u: &mut Group, gate: &[f64; GROUP]) -> [f64; GROUP] {
-    let apq = L4(u[idx(P, Q)]);
-    let on = apq.abs().gt(L4(*gate));
+    let apq = Lanes(u[idx(P, Q)]);
+    let on = apq.abs().gt(Lanes(*gate));
     if on.none() {
         return [0.0; GROUP];
     }
-    let (app, aqq) = (L4(u[idx(P, P)]), L4(u[idx(Q, Q)]));
-    let tau = (aqq - app) / (L4::splat(2.0) * apq);
-    let one = L4::splat(1.0);
-    let near = tau.abs().lt(L4::splat(1e150));
-    let num = near.select(one.copysign(tau), L4::splat(0.5));
+    let (app, aqq) = (Lanes(u[idx(P, P)]), Lanes(u[idx(Q, Q)]));
+    let tau = (aqq - app) / (Lanes::splat(2.0) * apq);
+    let one = Lanes::splat(1.0);
+    let near = tau.abs().lt(Lanes::splat(1e150));
+    let num = near.select(one.copysign(tau), Lanes::splat(0.5));
     let den = near.select(tau.abs() + (one + tau * tau).sqrt(), tau);
     let t = num / den;
     let c = one / (one + t * t).sqrt();
     let sn = t * c;
     u[idx(P, P)] = on.select(app - t * apq, app).0;
     u[idx(Q, Q)] = on.select(aqq + t * apq, aqq).0;
-    u[idx(P, Q)] = on.select(L4::splat(0.0), apq).0;
+    u[idx(P, Q)] = on.select(Lanes::splat(0.0), apq).0;
     let mut r = 0;
     while r < 4 {
         if r != P && r != Q {
-            let (rp, rq) = (L4(u[idx(r, P)]), L4(u[idx(r, Q)]));
+            let (rp, rq) = (Lanes(u[idx(r, P)]), Lanes(u[idx(r, Q)]));
             u[idx(r, P)] = on.select(c * rp - sn * rq, rp).0;
             u[idx(r, Q)] = on.select(sn * rp + c * rq, rq).0;
         }
         r += 1;
     }
-    on.select(apq.abs(), L4::splat(0.0)).0
+    on.select(apq.abs(), Lanes::splat(0.0)).0
 }
 
 /// A group's lanes as one value: lane-wise IEEE operations written as loops
-/// over the 4 lanes (which LLVM turns into vector instructions), each the
+/// over the lanes (which LLVM turns into vector instructions), each the
 /// same operation as the scalar one, so the same bits.
 #[derive(Clone, Copy)]
-struct L4([f64; GROUP]);
+struct Lanes([f64; GROUP]);
 
 /// A lane mask: all ones (true) or zero per lane.
 #[derive(Clone, Copy)]
-struct M4([u64; GROUP]);
+struct Mask([u64; GROUP]);
 
-impl L4 {
+impl Lanes {
     #[inline(always)]
     fn splat(v: f64) -> Self {
-        L4([v; GROUP])
+        Lanes([v; GROUP])
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
@@ -490,7 +495,7 @@ impl L4 {
         for v in o.iter_mut() {
             *v = f(*v);
         }
-        L4(o)
+        Lanes(o)
     }
     #[inline(always)]
     fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self {
@@ -498,15 +503,15 @@ impl L4 {
         for (x, y) in o.iter_mut().zip(b.0) {
             *x = f(*x, y);
         }
-        L4(o)
+        Lanes(o)
     }
     #[inline(always)]
-    fn cmp(self, b: Self, f: impl Fn(f64, f64) -> bool) -> M4 {
+    fn cmp(self, b: Self, f: impl Fn(f64, f64) -> bool) -> Mask {
         let mut m = [0u64; GROUP];
         for (k, (x, y)) in m.iter_mut().zip(self.0.iter().zip(b.0)) {
             *k = if f(*x, y) { !0 } else { 0 };
         }
-        M4(m)
+        Mask(m)
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -521,25 +526,25 @@ impl L4 {
         self.zip(sign, f64::copysign)
     }
     #[inline(always)]
-    fn gt(self, b: Self) -> M4 {
+    fn gt(self, b: Self) -> Mask {
         self.cmp(b, |x, y| x > y)
     }
     #[inline(always)]
-    fn lt(self, b: Self) -> M4 {
+    fn lt(self, b: Self) -> Mask {
         self.cmp(b, |x, y| x < y)
     }
 }
 
-impl M4 {
+impl Mask {
     /// Lane by lane: `a` where the mask is set, else `b` (the bits of one
     /// or the other).
     #[inline(always)]
-    fn select(self, a: L4, b: L4) -> L4 {
+    fn select(self, a: Lanes, b: Lanes) -> Lanes {
         let mut o = [0.0; GROUP];
         for (i, x) in o.iter_mut().enumerate() {
             *x = f64::from_bits((a.0[i].to_bits() & self.0[i]) | (b.0[i].to_bits() & !self.0[i]));
         }
-        L4(o)
+        Lanes(o)
     }
     #[inline(always)]
     fn none(self) -> bool {
@@ -549,10 +554,10 @@ impl M4 {
 
 macro_rules! lane_op {
     ($tr:ident, $f:ident, $op:tt) => {
-        impl core::ops::$tr for L4 {
-            type Output = L4;
+        impl core::ops::$tr for Lanes {
+            type Output = Lanes;
             #[inline(always)]
-            fn $f(self, b: L4) -> L4 {
+            fn $f(self, b: Lanes) -> Lanes {
                 self.zip(b, |x, y| x $op y)
             }
         }
