@@ -741,6 +741,12 @@ impl HybridLaw {
         Ok(())
     }
 
+    /// Whether [`HybridLaw::theta_from_state`] is a copy (Θ̂ is integrated
+    /// itself, not a dual variable).
+    pub(crate) fn theta_is_state(&self) -> bool {
+        !self.log_det()
+    }
+
     /// Whether Θ̂ moves by the log-det law.
     fn log_det(&self) -> bool {
         self.adaptation == Adaptation::LogDet && self.law == ControlLaw::Adaptive

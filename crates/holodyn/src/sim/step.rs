@@ -462,6 +462,13 @@ impl Simulation {
             }
         }
         match self.cfg.controller.mode {
+            Mode::Continuous if !first && self.ctrl.law().theta_is_state() => {
+                // RK4 stages 2–4 with Θ̂ integrated itself: the law reads it from
+                // the stage state (the copy into `theta_stage` is kept for the
+                // first stage only, whose Θ̂ the log row records)
+                self.control_continuous(q, qd, theta, e_F)?;
+                self.tau_used.copy_from_slice(self.ctrl.law().tau());
+            }
             Mode::Continuous => {
                 let mut theta_hat = std::mem::take(&mut self.theta_stage);
                 let r = self.ctrl.law().theta_from_state(theta, &mut theta_hat);
