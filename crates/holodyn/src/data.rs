@@ -2,7 +2,7 @@
 //! that no call after construction touches the heap (the Model/Data split of
 //! Pinocchio and RigidBodyDynamics.jl).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use crate::model::{Model, PARAMS_PER_BODY};
 use crate::spatial::{Force, Motion, Transform, Vec3};
@@ -52,7 +52,6 @@ pub struct Data {
     pub(crate) jac: DMatrix<f64>,
     pub(crate) jac_dot: DMatrix<f64>,
     pub(crate) mat_a: DMatrix<f64>,
-    pub(crate) zeros: DVector<f64>,
 }
 
 impl Data {
@@ -77,7 +76,6 @@ impl Data {
             jac: DMatrix::zeros(6, n),
             jac_dot: DMatrix::zeros(6, n),
             mat_a: DMatrix::zeros(n, n),
-            zeros: DVector::zeros(n),
         }
     }
 

@@ -648,8 +648,9 @@ pub(crate) fn factor_mass_matrix(m: &mut DMatrix<f64>) -> Result<()> {
     })
 }
 
-/// Forward dynamics q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − G(q)), by CRBA, RNEA and a
-/// Cholesky solve.
+/// Forward dynamics q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − G(q)), by the CRBA with the
+/// bias pass in its sweep ([`mass_matrix_and_bias_after_fk`]) and a Cholesky
+/// solve.
 pub fn forward_dynamics(
     model: &Model,
     data: &mut Data,
@@ -671,10 +672,7 @@ pub(crate) fn forward_dynamics_after_fk(
     qdd: &mut [f64],
 ) -> Result<()> {
     let mut m = std::mem::replace(&mut data.mat_a, DMatrix::zeros(0, 0));
-    let zeros = std::mem::take(&mut data.zeros);
-    mass_matrix_after_fk(model, data, &mut m);
-    rnea_after_fk(model, data, qd, zeros.as_slice(), true, qdd);
-    data.zeros = zeros;
+    mass_matrix_and_bias_after_fk(model, data, qd, &mut m, qdd);
     for i in 0..qdd.len() {
         qdd[i] = tau[i] - qdd[i];
     }
